@@ -120,7 +120,7 @@ pub fn evaluate(tok: &Tokenizer, clips: &[Motion]) -> Result<TokenizerMetrics, T
         if t == 0 {
             continue;
         }
-        let (u, l) = tok.encode(clip)?;
+        let (rec, u, l) = tok.reconstruct_with_codes(clip)?;
         for &c in &u {
             if let Some(n) = upper_counts.get_mut(c as usize) {
                 *n += 1;
@@ -132,7 +132,6 @@ pub fn evaluate(tok: &Tokenizer, clips: &[Motion]) -> Result<TokenizerMetrics, T
             }
         }
         tokens += u.len();
-        let rec = tok.decode(&u, &l)?.slice(0, t);
         let e = motion_errors(clip, &rec);
         let w = t as f64;
         se += e.smpl_mse * w;

@@ -17,7 +17,9 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Mutex;
 
-use candle_core::{DType, Device, Module, Result, Shape, Tensor, Var, D};
+use candle_core::{
+    CpuStorage, CustomOp1, CustomOp2, DType, Device, Layout, Module, Result, Shape, Tensor, Var, D,
+};
 use candle_nn::init::{FanInOut, NormalOrUniform};
 use candle_nn::var_builder::SimpleBackend;
 use candle_nn::{Init, Linear, VarBuilder, VarMap};
@@ -62,9 +64,81 @@ impl Module for LayerNorm {
     }
 }
 
-/// The activation used between layers. GELU (tanh form) has a backward in candle.
+/// The activation used between layers: GELU (tanh form, as candle's `gelu`).
+///
+/// A custom op with a fused backward: candle's own GELU backward builds its derivative
+/// from eight full-size tensor ops, which was a quarter of a tokenizer training step.
 pub fn activation(x: &Tensor) -> Result<Tensor> {
-    x.gelu()
+    if x.dtype() != DType::F32 {
+        return x.gelu();
+    }
+    x.contiguous()?.apply_op1(Gelu)
+}
+
+const SQRT_2_OVER_PI: f32 = 0.797_884_6;
+const GELU_C: f32 = 0.044_715;
+
+/// GELU (tanh form) of f32 tensors, forward and backward in one pass each.
+#[derive(Debug, Clone, Copy)]
+struct Gelu;
+
+fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
+    match (s, l.contiguous_offsets()) {
+        (CpuStorage::F32(v), Some((a, b))) => Ok(&v[a..b]),
+        _ => candle_core::bail!("gelu: expected a contiguous f32 tensor"),
+    }
+}
+
+impl CustomOp1 for Gelu {
+    fn name(&self) -> &'static str {
+        "gelu-tanh-fused"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let x = f32_slice(s, l)?;
+        let y = x
+            .iter()
+            .map(|&v| 0.5 * v * (1.0 + (SQRT_2_OVER_PI * v * (1.0 + GELU_C * v * v)).tanh()))
+            .collect();
+        Ok((CpuStorage::F32(y), l.shape().clone()))
+    }
+
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<Option<Tensor>> {
+        Ok(Some(arg.apply_op2_no_bwd(&grad.contiguous()?, &GeluGrad)?))
+    }
+}
+
+/// `grad · GELU'(x)` for [`Gelu`]'s backward pass.
+struct GeluGrad;
+
+impl CustomOp2 for GeluGrad {
+    fn name(&self) -> &'static str {
+        "gelu-tanh-fused-grad"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> Result<(CpuStorage, Shape)> {
+        let (x, g) = (f32_slice(s1, l1)?, f32_slice(s2, l2)?);
+        if x.len() != g.len() {
+            candle_core::bail!("gelu: gradient of {} values for {}", g.len(), x.len())
+        }
+        let out = x
+            .iter()
+            .zip(g)
+            .map(|(&v, &gr)| {
+                let u = SQRT_2_OVER_PI * v * (1.0 + GELU_C * v * v);
+                let th = u.tanh();
+                let du = SQRT_2_OVER_PI * (1.0 + 3.0 * GELU_C * v * v);
+                gr * (0.5 * (1.0 + th) + 0.5 * v * (1.0 - th * th) * du)
+            })
+            .collect();
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
 }
 
 /// Two linear layers with [`activation`] between them (weights `fc1`, `fc2`).
@@ -156,21 +230,15 @@ impl Module for Conv1d {
             candle_core::bail!("conv1d: {t} frames are fewer than the kernel {k}")
         }
         let tout = self.output_len(t);
-        // Pad, then extra zeros on the right so the length splits into `st` phases
-        // with room for every tap: frame s·o + j is phase j % st at row o + j / st.
-        let rows = (tout + (k - 1) / st).max((t + 2 * p).div_ceil(st));
-        let right = rows * st - t - p;
-        let xp = x.pad_with_zeros(1, p, right)?;
-        let phases = xp.reshape((b, rows, st, c))?;
-        let taps = (0..k)
-            .map(|j| {
-                phases
-                    .narrow(2, j % st, 1)?
-                    .squeeze(2)?
-                    .narrow(1, j / st, tout)
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let cols = Tensor::cat(&taps, 2)?.reshape((b * tout, k * c))?;
+        // im2col with one gather: row o holds frames s·o .. s·o + k of the padded input,
+        // in (tap, channel) order. One gather (one scatter-add in the backward pass) is
+        // far cheaper than a slice per tap, whose backward pads a full-size gradient each.
+        let xp = x.pad_with_zeros(1, p, p)?;
+        let idx: Vec<u32> = (0..tout)
+            .flat_map(|o| (0..k).map(move |j| (o * st + j) as u32))
+            .collect();
+        let idx = Tensor::from_vec(idx, tout * k, x.device())?;
+        let cols = xp.index_select(&idx, 1)?.reshape((b * tout, k * c))?;
         let out = self.weight.dim(0)?;
         // [out, in, k] → [out, k, in] → [out, k·in], matching the (tap, channel) order.
         let w = self

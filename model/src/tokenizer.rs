@@ -168,6 +168,9 @@ pub struct TokenizerTrainConfig {
     pub acceleration_weight: f64,
     /// Steps between checkpoints.
     pub checkpoint_every: usize,
+    /// Turn each training window by a random angle about the vertical (see
+    /// [`crate::train::augment`]): codes then cover every facing direction.
+    pub augment_turns: bool,
 }
 
 impl Default for TokenizerTrainConfig {
@@ -182,6 +185,7 @@ impl Default for TokenizerTrainConfig {
             velocity_weight: 0.5,
             acceleration_weight: 0.25,
             checkpoint_every: 200,
+            augment_turns: true,
         }
     }
 }
@@ -877,9 +881,33 @@ impl Tokenizer {
 
     /// Encode then decode, trimmed to the input's length.
     pub fn reconstruct(&self, motion: &Motion) -> Result<Motion> {
-        let (u, l) = self.encode(motion)?;
-        let out = self.decode(&u, &l)?;
-        Ok(out.slice(0, motion.num_frames()))
+        Ok(self.reconstruct_with_codes(motion)?.0)
+    }
+
+    /// Encode then decode, trimmed to the input's length, with the codes used.
+    ///
+    /// The motion is first moved horizontally so its first frame's root is over the
+    /// origin (where the training clips dance) and moved back after decoding: where a
+    /// dancer stands on the floor is not part of the dance.
+    pub fn reconstruct_with_codes(&self, motion: &Motion) -> Result<(Motion, Vec<u16>, Vec<u16>)> {
+        let t = motion.num_frames();
+        if t == 0 {
+            return Ok((motion.clone(), Vec::new(), Vec::new()));
+        }
+        let (dx, dz) = (motion.frame(0)[0], motion.frame(0)[2]);
+        let shift = |data: &mut [f32], sign: f32| {
+            for f in data.chunks_exact_mut(FRAME_DIMS) {
+                f[0] += sign * dx;
+                f[2] += sign * dz;
+            }
+        };
+        let mut centred = motion.data().to_vec();
+        shift(&mut centred, -1.0);
+        let (u, l) = self.encode(&Motion::new(motion.fps(), centred)?)?;
+        let out = self.decode(&u, &l)?.slice(0, t);
+        let mut data = out.data().to_vec();
+        shift(&mut data, 1.0);
+        Ok((Motion::new(out.fps(), data)?, u, l))
     }
 }
 

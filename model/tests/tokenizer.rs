@@ -33,6 +33,8 @@ fn tiny_config(quantizer: QuantizerKind) -> TokenizerConfig {
             epochs: 1,
             window_stride: 16,
             checkpoint_every: 50,
+            // An overfitting check: the same windows every epoch, unturned.
+            augment_turns: false,
             ..Default::default()
         },
     }
@@ -394,4 +396,88 @@ fn edge_and_paper_configs_parse() {
     assert_eq!(paper.tokens_per_window(), 45);
     assert_eq!(edge.codebook_size(), 1000);
     assert_eq!((paper.train.beta1, paper.train.beta2), (0.5, 0.99));
+}
+
+/// Central finite difference of `f` at `x` along coordinate `i`.
+fn finite_difference(f: &dyn Fn(&[f32]) -> f64, x: &[f32], i: usize, h: f32) -> f64 {
+    let mut a = x.to_vec();
+    let mut b = x.to_vec();
+    a[i] += h;
+    b[i] -= h;
+    (f(&a) - f(&b)) / (2.0 * h as f64)
+}
+
+#[test]
+fn tensor_fk_gradient_matches_finite_differences() {
+    let skel = Skeleton::smpl_neutral();
+    let fk = FkTensor::new(&skel, &Device::Cpu).unwrap();
+    let m = random_smooth_motion(5, 2).unwrap();
+    let x0 = m.data().to_vec();
+    // A fixed random weighting of every joint coordinate, so each joint's gradient counts.
+    let w: Vec<f32> = (0..2 * 24 * 3)
+        .map(|i| ((i * 37 % 11) as f32 - 5.0) / 5.0)
+        .collect();
+    let wt = Tensor::from_vec(w.clone(), (2, 24, 3), &Device::Cpu).unwrap();
+    let loss = |x: &[f32]| -> f64 {
+        let t = Tensor::from_vec(x.to_vec(), (2, FRAME_DIMS), &Device::Cpu).unwrap();
+        let p = fk.positions(&t).unwrap();
+        (p * &wt)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap() as f64
+    };
+    let var = candle_core::Var::from_vec(x0.clone(), (2, FRAME_DIMS), &Device::Cpu).unwrap();
+    let p = fk.positions(var.as_tensor()).unwrap();
+    let grads = (p * &wt).unwrap().sum_all().unwrap().backward().unwrap();
+    let g: Vec<f32> = grads
+        .get(var.as_tensor())
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap();
+    let mut worst = 0f64;
+    for i in 0..x0.len() {
+        let fd = finite_difference(&loss, &x0, i, 1e-2);
+        worst = worst.max((fd - g[i] as f64).abs());
+    }
+    assert!(worst < 2e-2, "FK gradient off by {worst}");
+    assert!(g.iter().map(|v| v.abs()).sum::<f32>() > 1.0);
+}
+
+#[test]
+fn fused_gelu_matches_candles_gelu_and_its_gradient() {
+    let xs: Vec<f32> = (0..401).map(|i| (i as f32 - 200.0) / 40.0).collect();
+    let var = candle_core::Var::from_vec(xs.clone(), 401, &Device::Cpu).unwrap();
+    let w = Tensor::from_vec(
+        (0..401).map(|i| 1.0 + (i % 7) as f32).collect::<Vec<f32>>(),
+        401,
+        &Device::Cpu,
+    )
+    .unwrap();
+    let ours = model::nn::activation(var.as_tensor()).unwrap();
+    let theirs = var.as_tensor().gelu().unwrap();
+    let g1 = (&ours * &w).unwrap().sum_all().unwrap().backward().unwrap();
+    let g2 = (&theirs * &w)
+        .unwrap()
+        .sum_all()
+        .unwrap()
+        .backward()
+        .unwrap();
+    let diff = |a: &Tensor, b: &Tensor| -> f32 {
+        let a: Vec<f32> = a.to_vec1().unwrap();
+        let b: Vec<f32> = b.to_vec1().unwrap();
+        a.iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0f32, f32::max)
+    };
+    assert!(diff(&ours, &theirs) < 1e-5);
+    let (a, b) = (
+        g1.get(var.as_tensor()).unwrap(),
+        g2.get(var.as_tensor()).unwrap(),
+    );
+    assert!(diff(a, b) < 1e-4, "gradient differs by {}", diff(a, b));
 }

@@ -25,6 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use retarget::motion::{Motion, FRAME_DIMS};
 use serde::{Deserialize, Serialize};
 
+use super::augment;
 use crate::nn::{Adam, AdamConfig};
 use crate::tokenizer::{PoseNorm, Tokenizer, TokenizerConfig, TokenizerError, TokenizerModel};
 
@@ -161,11 +162,17 @@ pub fn batch_tensor(
     len: usize,
     device: &Device,
 ) -> candle_core::Result<Tensor> {
+    let data = batch_frames(clips, windows, len);
+    Tensor::from_vec(data, (windows.len(), len, FRAME_DIMS), device)
+}
+
+/// The frames of `windows` back to back (`b × len × 147`, row-major).
+fn batch_frames(clips: &[Motion], windows: &[(usize, usize)], len: usize) -> Vec<f32> {
     let mut data = Vec::with_capacity(windows.len() * len * FRAME_DIMS);
     for &(c, s) in windows {
         data.extend_from_slice(&clips[c].data()[s * FRAME_DIMS..(s + len) * FRAME_DIMS]);
     }
-    Tensor::from_vec(data, (windows.len(), len, FRAME_DIMS), device)
+    data
 }
 
 /// Trains a tokenizer on `clips` and writes it to `opts.out_dir`.
@@ -199,6 +206,9 @@ pub fn train_tokenizer(
     let resuming = opts.resume && ckpt_dir.join(STATE_FILE).exists();
     let norm = if resuming {
         PoseNorm::load(&ckpt_dir.join(crate::tokenizer::NORM_FILE))?
+    } else if cfg.train.augment_turns {
+        let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x7475_726e);
+        PoseNorm::from_motions(&augment::turned_copies(clips, &mut rng))
     } else {
         PoseNorm::from_motions(clips)
     };
@@ -269,7 +279,15 @@ pub fn train_tokenizer(
             .iter()
             .map(|&i| wins[i])
             .collect();
-        let x = batch_tensor(clips, &batch, len, &device)?;
+        let x = if cfg.train.augment_turns {
+            // Seeded by (seed, step): a resumed run turns its batches the same way.
+            let mut rng = ChaCha8Rng::seed_from_u64(opts.seed.rotate_left(17) ^ step as u64);
+            let mut data = batch_frames(clips, &batch, len);
+            augment::random_turns(&mut data, len, &mut rng);
+            Tensor::from_vec(data, (batch.len(), len, FRAME_DIMS), &device)?
+        } else {
+            batch_tensor(clips, &batch, len, &device)?
+        };
         let parts = model.loss(&x)?;
         adam.backward_step(&parts.total)?;
         step += 1;
