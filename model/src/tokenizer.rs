@@ -168,9 +168,9 @@ pub struct TokenizerTrainConfig {
     pub acceleration_weight: f64,
     /// Steps between checkpoints.
     pub checkpoint_every: usize,
-    /// Turn each training window by a random angle about the vertical (see
-    /// [`crate::train::augment`]): codes then cover every facing direction.
-    pub augment_turns: bool,
+    /// Perturb each training window (random turn, height, lean and joint offsets; see
+    /// [`crate::train::augment`]) so the codes cover real dancers' poses too.
+    pub augment: bool,
 }
 
 impl Default for TokenizerTrainConfig {
@@ -185,7 +185,7 @@ impl Default for TokenizerTrainConfig {
             velocity_weight: 0.5,
             acceleration_weight: 0.25,
             checkpoint_every: 200,
-            augment_turns: true,
+            augment: true,
         }
     }
 }
@@ -384,11 +384,16 @@ impl PoseNorm {
             path: path.to_path_buf(),
             source,
         })?;
-        let norm: PoseNorm = serde_json::from_str(&text).map_err(|e| TokenizerError::Norm {
-            path: path.to_path_buf(),
+        Self::from_json_str(&text, path)
+    }
+
+    /// Parses the text of a `norm.json` (`origin` names it in errors).
+    pub fn from_json_str(text: &str, origin: &Path) -> Result<Self> {
+        let norm: PoseNorm = serde_json::from_str(text).map_err(|e| TokenizerError::Norm {
+            path: origin.to_path_buf(),
             message: e.to_string(),
         })?;
-        norm.check(path)?;
+        norm.check(origin)?;
         Ok(norm)
     }
 

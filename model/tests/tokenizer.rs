@@ -34,7 +34,7 @@ fn tiny_config(quantizer: QuantizerKind) -> TokenizerConfig {
             window_stride: 16,
             checkpoint_every: 50,
             // An overfitting check: the same windows every epoch, unturned.
-            augment_turns: false,
+            augment: false,
             ..Default::default()
         },
     }

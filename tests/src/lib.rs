@@ -41,3 +41,30 @@ pub fn mathdance() -> Command {
     cmd.current_dir(repo_root());
     cmd
 }
+
+/// A file shipped inside a crate that cargo has downloaded into its registry source cache
+/// (`$CARGO_HOME/registry/src/*/<crate>-<version>/<rel>`), newest version first.
+///
+/// The tests use this to fetch permissively licensed real data at build time through
+/// cargo (a dev-dependency makes cargo download the crate) instead of committing it.
+pub fn registry_file(krate: &str, rel: &str) -> Option<PathBuf> {
+    let home = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))?;
+    let mut found: Vec<PathBuf> = std::fs::read_dir(home.join("registry/src"))
+        .ok()?
+        .flatten()
+        .filter_map(|index| std::fs::read_dir(index.path()).ok())
+        .flat_map(|d| d.flatten().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .and_then(|n| n.strip_prefix(krate))
+                .is_some_and(|rest| rest.starts_with('-'))
+        })
+        .map(|p| p.join(rel))
+        .filter(|p| p.exists())
+        .collect();
+    found.sort();
+    found.pop()
+}

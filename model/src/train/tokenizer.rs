@@ -206,9 +206,9 @@ pub fn train_tokenizer(
     let resuming = opts.resume && ckpt_dir.join(STATE_FILE).exists();
     let norm = if resuming {
         PoseNorm::load(&ckpt_dir.join(crate::tokenizer::NORM_FILE))?
-    } else if cfg.train.augment_turns {
+    } else if cfg.train.augment {
         let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x7475_726e);
-        PoseNorm::from_motions(&augment::turned_copies(clips, &mut rng))
+        PoseNorm::from_motions(&augment::augmented_copies(clips, len, &mut rng))
     } else {
         PoseNorm::from_motions(clips)
     };
@@ -279,11 +279,11 @@ pub fn train_tokenizer(
             .iter()
             .map(|&i| wins[i])
             .collect();
-        let x = if cfg.train.augment_turns {
+        let x = if cfg.train.augment {
             // Seeded by (seed, step): a resumed run turns its batches the same way.
             let mut rng = ChaCha8Rng::seed_from_u64(opts.seed.rotate_left(17) ^ step as u64);
             let mut data = batch_frames(clips, &batch, len);
-            augment::random_turns(&mut data, len, &mut rng);
+            augment::augment_windows(&mut data, len, &mut rng);
             Tensor::from_vec(data, (batch.len(), len, FRAME_DIMS), &device)?
         } else {
             batch_tensor(clips, &batch, len, &device)?
