@@ -37,11 +37,18 @@ use std::path::Path;
 use candle_core::{DType, Device, Result as CResult, Tensor};
 use candle_nn::{embedding, linear, Embedding, Init, Linear, Module, VarBuilder};
 use rand::Rng;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::attention::{AttentionScratch, KvCache, MaskKind, MultiHeadAttention};
 use crate::mamba::{MambaBlock, MambaConfig, MambaState};
 use crate::nn::LayerNorm;
+
+/// The generator's config file inside a model folder (a `[generator]` table).
+pub const GENERATOR_CONFIG_FILE: &str = "generator.toml";
+/// The generator's f32 weights inside a model folder.
+pub const GENERATOR_WEIGHTS_FILE: &str = "generator.safetensors";
+/// The generator's quantized weights inside a model folder (quantized).
+pub const GENERATOR_GGUF_FILE: &str = "generator.gguf";
 
 /// Errors of the generator: bad configuration, bad inputs, or a candle failure.
 #[derive(Debug, thiserror::Error)]
@@ -97,8 +104,9 @@ fn default_genre_dropout() -> f32 {
     0.3
 }
 
-/// The `[generator]` table of `configs/model/*.toml`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// The `[generator]` table of `configs/model/*.toml` (and of a model folder's
+/// `generator.toml`, which training writes).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GeneratorConfig {
     /// Model width d (paper: 512).
@@ -140,6 +148,57 @@ pub struct GeneratorConfig {
     /// Ablation: plain causal attention instead of SWA.
     #[serde(default)]
     pub causal: bool,
+    /// The seed token pair p_0 (upper, lower) generation starts from. Training writes
+    /// the most frequent first token pair of its training clips (the corpus' typical
+    /// starting pose); when absent, [`crate::dance::DanceModel`] encodes the rest pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_token: Option<[u32; 2]>,
+    /// Training hyper-parameters (`[generator.train]`; defaults when absent).
+    #[serde(default)]
+    pub train: GeneratorTrainConfig,
+}
+
+/// The `[generator.train]` table: how `mathdance train generator` runs.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GeneratorTrainConfig {
+    /// Sequences per batch.
+    pub batch_size: usize,
+    /// Adam learning rate (fixed).
+    pub learning_rate: f64,
+    /// Adam β1.
+    pub beta1: f64,
+    /// Adam β2.
+    pub beta2: f64,
+    /// Passes over the training windows.
+    pub epochs: usize,
+    /// Tokens predicted per training sequence (45 = 360 frames = 12 s, the paper's clip).
+    pub seq_tokens: usize,
+    /// Hop between training sequences, in tokens.
+    pub window_stride_tokens: usize,
+    /// Steps between checkpoints.
+    pub checkpoint_every: usize,
+    /// Steps between held-out evaluations (loss and accuracy in `loss_log.csv`).
+    pub eval_every: usize,
+    /// Most held-out sequences evaluated.
+    pub val_sequences: usize,
+}
+
+impl Default for GeneratorTrainConfig {
+    fn default() -> Self {
+        Self {
+            batch_size: 16,
+            learning_rate: 5e-4,
+            beta1: 0.9,
+            beta2: 0.99,
+            epochs: 20,
+            seq_tokens: 45,
+            window_stride_tokens: 4,
+            checkpoint_every: 200,
+            eval_every: 100,
+            val_sequences: 64,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -220,6 +279,37 @@ impl GeneratorConfig {
                 format!("{} exceeds window {}", self.stride, self.window),
             );
         }
+        let t = &self.train;
+        for (field, v) in [
+            ("train.batch_size", t.batch_size),
+            ("train.seq_tokens", t.seq_tokens),
+            ("train.window_stride_tokens", t.window_stride_tokens),
+            ("train.checkpoint_every", t.checkpoint_every),
+            ("train.eval_every", t.eval_every),
+        ] {
+            if v == 0 {
+                return bad(field, "must be positive".into());
+            }
+        }
+        if !(t.learning_rate > 0.0 && t.learning_rate.is_finite()) {
+            return bad(
+                "train.learning_rate",
+                format!("must be > 0, got {}", t.learning_rate),
+            );
+        }
+        for (field, b) in [("train.beta1", t.beta1), ("train.beta2", t.beta2)] {
+            if !(0.0..1.0).contains(&b) {
+                return bad(field, format!("must be in [0, 1), got {b}"));
+            }
+        }
+        if let Some([u, l]) = self.start_token {
+            if u as usize >= self.codebook_size || l as usize >= self.codebook_size {
+                return bad(
+                    "start_token",
+                    format!("[{u}, {l}] out of range 0..{}", self.codebook_size),
+                );
+            }
+        }
         for (field, p) in [
             ("dropout", self.dropout),
             ("genre_dropout", self.genre_dropout),
@@ -229,6 +319,16 @@ impl GeneratorConfig {
             }
         }
         Ok(())
+    }
+
+    /// This config as a model folder's `generator.toml` (a `[generator]` table).
+    pub fn to_toml_string(&self) -> String {
+        #[derive(Serialize)]
+        struct File<'a> {
+            generator: &'a GeneratorConfig,
+        }
+        // A struct of numbers and booleans always serialises to TOML.
+        toml::to_string(&File { generator: self }).unwrap_or_default()
     }
 
     /// The attention mask rule the config selects.
@@ -339,11 +439,47 @@ impl FeedForward {
     }
 }
 
+thread_local! {
+    /// The dropout generator of the [`Generator::forward_train`] call running on this
+    /// thread (candle's CPU RNG cannot be seeded, so seeded runs draw masks here).
+    static DROPOUT_RNG: std::cell::RefCell<Option<rand_chacha::ChaCha8Rng>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Inverted dropout: zeroes each element with probability `p` and scales the rest by
+/// 1/(1−p). Masks come from the seeded per-call generator when one is set.
 fn drop(x: &Tensor, p: f32) -> CResult<Tensor> {
-    if p > 0.0 {
-        candle_nn::ops::dropout(x, p)
-    } else {
-        Ok(x.clone())
+    if p <= 0.0 {
+        return Ok(x.clone());
+    }
+    let seeded = DROPOUT_RNG.with(|cell| {
+        cell.borrow_mut().as_mut().map(|rng| {
+            let keep = 1.0 / (1.0 - p);
+            (0..x.elem_count())
+                .map(|_| if rng.random::<f32>() >= p { keep } else { 0.0 })
+                .collect::<Vec<f32>>()
+        })
+    });
+    match seeded {
+        Some(mask) => x.mul(&Tensor::from_vec(mask, x.shape(), x.device())?),
+        None => candle_nn::ops::dropout(x, p),
+    }
+}
+
+/// Clears the per-thread dropout generator when a seeded forward pass ends (or fails).
+struct DropoutSeedGuard;
+
+impl DropoutSeedGuard {
+    fn set(seed: u64) -> Self {
+        use rand::SeedableRng;
+        DROPOUT_RNG.with(|c| *c.borrow_mut() = Some(rand_chacha::ChaCha8Rng::seed_from_u64(seed)));
+        Self
+    }
+}
+
+impl Drop for DropoutSeedGuard {
+    fn drop(&mut self) {
+        DROPOUT_RNG.with(|c| *c.borrow_mut() = None);
     }
 }
 
@@ -571,6 +707,8 @@ impl Generator {
     /// - `train`: applies dropout.
     ///
     /// Returns B × T × 2C logits of the next tokens (see [`next_token_loss`]).
+    /// With `train`, dropout masks come from candle's (unseeded) generator; use
+    /// [`Self::forward_train`] for reproducible training.
     pub fn forward(
         &self,
         music: &Tensor,
@@ -627,6 +765,20 @@ impl Generator {
             x = layer.forward(&x, &m, &g, &mask, p)?;
         }
         Ok(self.head.forward(&self.dance_ln.forward(&x)?)?)
+    }
+
+    /// [`Self::forward`] in training mode with dropout masks drawn from a ChaCha generator
+    /// seeded by `dropout_seed`: the same seed gives the same masks and the same logits.
+    pub fn forward_train(
+        &self,
+        music: &Tensor,
+        genre: &Tensor,
+        upper: &Tensor,
+        lower: &Tensor,
+        dropout_seed: u64,
+    ) -> Result<Tensor> {
+        let _guard = DropoutSeedGuard::set(dropout_seed);
+        self.forward(music, genre, upper, lower, true)
     }
 
     /// A fresh streaming state for one sequence with an optional genre.
@@ -994,6 +1146,8 @@ mod tests {
             stride: 3,
             no_mamba,
             causal,
+            start_token: None,
+            train: GeneratorTrainConfig::default(),
         }
     }
 

@@ -21,6 +21,8 @@ pub struct Args {
 pub enum Stage {
     /// Train the FSQ dance tokenizer (or, with --quantizer vq, the VQ-VAE ablation).
     Tokenizer(TokenizerArgs),
+    /// Train the Mamba-Transformer music-to-dance generator on a tokenised corpus.
+    Generator(GeneratorArgs),
 }
 
 /// Which quantizer to train.
@@ -67,6 +69,7 @@ pub struct TokenizerArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.stage {
         Stage::Tokenizer(a) => run_tokenizer(a),
+        Stage::Generator(a) => run_generator(a),
     }
 }
 
@@ -121,6 +124,162 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
         summary.windows,
         summary.seconds,
         summary.last.map(|l| l.total).unwrap_or(f32::NAN),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// Options of `train generator`.
+#[derive(clap::Args, Debug)]
+pub struct GeneratorArgs {
+    /// Dataset folder with music (FineDance layout or `mathdance data synth` output).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Trained tokenizer folder (tokenizer.toml, norm.json, tokenizer.safetensors); its
+    /// files are copied into OUT, which becomes a complete model folder.
+    #[arg(long)]
+    pub tokenizer: PathBuf,
+    /// Model config with a [generator] table (and optional [generator.train]).
+    #[arg(long, default_value = "configs/model/edge.toml")]
+    pub config: PathBuf,
+    /// Output directory (model files, loss_log.csv, checkpoint/, cache/).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seed of parameter init, batch order, genre dropout and dropout (same seed, same run).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Continue from OUT/checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Override the config's epochs.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    /// Stop after this many steps in total.
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Ablation: no Mamba sub-modules.
+    #[arg(long)]
+    pub no_mamba: bool,
+    /// Ablation: plain causal attention instead of sliding-window attention.
+    #[arg(long)]
+    pub causal: bool,
+    /// Compute threads (default: RAYON_NUM_THREADS, else every core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Skip unreadable files in --data (reported as warnings).
+    #[arg(long)]
+    pub skip_bad: bool,
+}
+
+fn run_generator(a: GeneratorArgs) -> Result<()> {
+    use model::dataset::Split as S;
+    use model::generator::GeneratorConfig;
+    use model::train::generator::{
+        check_tokenizer, prepare_clips, train_generator, GenTrainOptions, CACHE_DIR,
+    };
+    if let Some(n) = a.threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        // candle sizes its thread pools from this variable; set before any compute runs.
+        std::env::set_var("RAYON_NUM_THREADS", n.to_string());
+    }
+    let mut cfg = GeneratorConfig::load(&a.config)?;
+    if let Some(e) = a.epochs {
+        cfg.train.epochs = e;
+    }
+    cfg.no_mamba |= a.no_mamba;
+    cfg.causal |= a.causal;
+    cfg.validate()
+        .with_context(|| format!("{}", a.config.display()))?;
+    let tokenizer = model::tokenizer::Tokenizer::load(&a.tokenizer)
+        .with_context(|| format!("cannot load the tokenizer from {}", a.tokenizer.display()))?;
+    check_tokenizer(&tokenizer, &cfg, &a.tokenizer)?;
+    let data = Dataset::open(
+        &a.data,
+        &DatasetOptions {
+            skip_bad: a.skip_bad,
+        },
+    )
+    .context("cannot open the dataset")?;
+    for skipped in data.skipped() {
+        tracing::warn!("skipped {}: {}", skipped.path.display(), skipped.reason);
+    }
+    let cache = a.out.join(CACHE_DIR);
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {pos}/{len} {msg}")
+            .context("progress bar template")?,
+    );
+    let mut prep = |split: S, what: &str| -> Result<Vec<model::train::generator::ClipData>> {
+        bar.set_message(format!("{what} clips: features + tokens"));
+        let (clips, skipped) = prepare_clips(
+            data.clips(split),
+            &tokenizer,
+            &cfg,
+            Some(&cache),
+            &mut |i, n| {
+                bar.set_length(n as u64);
+                bar.set_position(i as u64);
+            },
+        )?;
+        if skipped > 0 {
+            tracing::warn!("{skipped} {what} clips have no music and were left out");
+        }
+        Ok(clips)
+    };
+    let train = prep(S::Train, "training")?;
+    let val = prep(S::Val, "validation")?;
+    if train.is_empty() {
+        bail!("{}: no training clip with music", a.data.display());
+    }
+    bar.set_position(0);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{wide_bar}] {pos}/{len} steps  eta {eta}  {msg}",
+        )
+        .context("progress bar template")?,
+    );
+    let opts = GenTrainOptions {
+        out_dir: a.out.clone(),
+        tokenizer_dir: Some(a.tokenizer.clone()),
+        seed: a.seed,
+        resume: a.resume,
+        max_steps: a.max_steps,
+    };
+    let mut val_msg = String::new();
+    let summary = train_generator(&cfg, &train, &val, &opts, &mut |p| {
+        bar.set_length(p.total_steps as u64);
+        bar.set_position(p.log.step as u64);
+        if let (Some(l), Some(acc)) = (p.log.val_loss, p.log.val_acc) {
+            val_msg = format!("  val {l:.3} acc {:.1}%", 100.0 * acc);
+        }
+        bar.set_message(format!(
+            "loss {:.3} acc {:.1}%{val_msg}",
+            p.log.train_loss,
+            100.0 * p.log.train_acc
+        ));
+    })
+    .with_context(|| format!("training the generator into {}", a.out.display()))?;
+    bar.finish();
+    let val = summary
+        .val
+        .map(|(l, acc)| {
+            format!(
+                "; held-out loss {l:.4}, next-token accuracy {:.1}%",
+                100.0 * acc
+            )
+        })
+        .unwrap_or_default();
+    eprintln!(
+        "trained {} steps ({} this run) on {} sequences from {} clips in {:.0} s ({} parameters); final loss {:.4}{val}; model in {}",
+        summary.steps,
+        summary.steps_this_run,
+        summary.sequences,
+        train.len(),
+        summary.seconds,
+        summary.parameters,
+        summary.last.map(|l| l.train_loss).unwrap_or(f32::NAN),
         a.out.display()
     );
     Ok(())

@@ -1,11 +1,13 @@
 //! Training loops for the learned stages, and the data plumbing they share.
 //!
 //! - [`tokenizer`]: the HFDT tokenizer (FSQ or the VQ ablation).
+//! - [`generator`]: the Mamba-Transformer generator on tokenised clips and their music.
 //! - [`windows`]: the paper's sliding training windows over clips.
 //! - [`random_smooth_motion`]: smooth random motion through valid joint rotations, for
 //!   tests, benchmarks and smoke runs before a real corpus is available. It is not a
 //!   dance corpus and no shipped model is trained on it.
 
+pub mod generator;
 pub mod tokenizer;
 
 use glam::Vec3;
