@@ -44,6 +44,8 @@ enum Command {
     Train(commands::train::Args),
     /// Evaluate a learned stage and print its metrics as JSON.
     Eval(commands::eval::Args),
+    /// Quantize a model folder's generator weights to GGUF (q8_0 or q4k).
+    Quantize(commands::quantize::Args),
 }
 
 fn init_tracing(verbose: u8) {
@@ -76,6 +78,7 @@ fn main() -> ExitCode {
         Command::Devices(args) => commands::devices::run(args),
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
+        Command::Quantize(args) => commands::quantize::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -44,7 +44,9 @@
 //! order of keys inside the ring buffer does not matter; only which positions are visible.
 
 use candle_core::{Device, Result, Tensor, D};
-use candle_nn::{linear, linear_no_bias, Linear, Module, VarBuilder};
+use candle_nn::{Module, VarBuilder};
+
+use crate::quantize::{linear, linear_no_bias, QLinear as Linear};
 
 /// Which keys a query position may attend to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -135,6 +137,14 @@ impl MultiHeadAttention {
             n_heads,
             head_dim: d_model / n_heads,
         })
+    }
+
+    /// Number of projections running quantized weights.
+    pub fn quantized_layers(&self) -> usize {
+        [&self.q_proj, &self.k_proj, &self.v_proj, &self.out_proj]
+            .iter()
+            .filter(|l| l.is_quantized())
+            .count()
     }
 
     /// Number of heads.

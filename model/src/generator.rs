@@ -35,13 +35,14 @@
 use std::path::Path;
 
 use candle_core::{DType, Device, Result as CResult, Tensor};
-use candle_nn::{embedding, linear, Embedding, Init, Linear, Module, VarBuilder};
+use candle_nn::{embedding, Embedding, Init, Module, VarBuilder};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::attention::{AttentionScratch, KvCache, MaskKind, MultiHeadAttention};
 use crate::mamba::{MambaBlock, MambaConfig, MambaState};
 use crate::nn::LayerNorm;
+use crate::quantize::{linear, QLinear as Linear};
 
 /// The generator's config file inside a model folder (a `[generator]` table).
 pub const GENERATOR_CONFIG_FILE: &str = "generator.toml";
@@ -426,6 +427,10 @@ struct FeedForward {
 }
 
 impl FeedForward {
+    fn quantized_layers(&self) -> usize {
+        self.fc1.is_quantized() as usize + self.fc2.is_quantized() as usize
+    }
+
     fn new(d: usize, hidden: usize, vb: VarBuilder) -> CResult<Self> {
         Ok(Self {
             fc1: linear(d, hidden, vb.pp("fc1"))?,
@@ -670,17 +675,84 @@ impl Generator {
     /// for `cfg`. A missing file, a corrupt file, or a tensor missing or of the wrong shape
     /// is a [`GeneratorError::Weights`] naming the file.
     pub fn load(cfg: &GeneratorConfig, path: &Path, device: &Device) -> Result<Self> {
-        let weights_err = |message: String| GeneratorError::Weights {
+        let bytes = std::fs::read(path).map_err(|e| GeneratorError::Weights {
             path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Self::from_safetensors_bytes(cfg, bytes, path, device)
+    }
+
+    /// [`Self::load`] from in-memory safetensors bytes; `origin` names them in errors.
+    pub fn from_safetensors_bytes(
+        cfg: &GeneratorConfig,
+        bytes: Vec<u8>,
+        origin: &Path,
+        device: &Device,
+    ) -> Result<Self> {
+        let weights_err = |message: String| GeneratorError::Weights {
+            path: origin.to_path_buf(),
             message,
         };
-        let bytes = std::fs::read(path).map_err(|e| weights_err(e.to_string()))?;
         let vb = VarBuilder::from_buffered_safetensors(bytes, DType::F32, device)
             .map_err(|e| weights_err(e.to_string()))?;
         match Self::new(cfg, vb) {
             Err(GeneratorError::Candle(e)) => Err(weights_err(e.to_string())),
             other => other,
         }
+    }
+
+    /// Loads GGUF weights as `mathdance quantize` writes them (see [`crate::quantize`]):
+    /// the linear layers whose weights are quantized in the file run as `QMatMul`, every
+    /// other tensor is f32. Errors name `origin`.
+    pub fn from_gguf_bytes(
+        cfg: &GeneratorConfig,
+        bytes: &[u8],
+        origin: &Path,
+        device: &Device,
+    ) -> Result<Self> {
+        let weights_err = |message: String| GeneratorError::Weights {
+            path: origin.to_path_buf(),
+            message,
+        };
+        let w = crate::quantize::read_gguf(bytes, origin).map_err(|e| match e {
+            crate::quantize::QuantizeError::Format { message, .. } => weights_err(message),
+            other => weights_err(other.to_string()),
+        })?;
+        let vb = VarBuilder::from_tensors(w.f32, DType::F32, device);
+        let guard = crate::quantize::QStoreGuard::set(w.quantized);
+        let g = match Self::new(cfg, vb) {
+            Err(GeneratorError::Candle(e)) => Err(weights_err(e.to_string())),
+            other => other,
+        }?;
+        let unused = guard.leftover();
+        if !unused.is_empty() {
+            return Err(weights_err(format!(
+                "quantized tensors not used by this config: {}",
+                unused.join(", ")
+            )));
+        }
+        Ok(g)
+    }
+
+    /// Number of linear layers running quantized weights (0 for f32 weights).
+    pub fn quantized_layers(&self) -> usize {
+        let mut n = [&self.music_fc1, &self.music_fc2, &self.head]
+            .iter()
+            .filter(|l| l.is_quantized())
+            .count();
+        n += self.genre_ffn.ffn.quantized_layers();
+        for l in &self.enc_layers {
+            n += l.self_attn.attn.quantized_layers() + l.ffn.ffn.quantized_layers();
+            n += l.mamba.as_ref().map_or(0, |m| m.mamba.quantized_layers());
+        }
+        for l in &self.dec_layers {
+            n += l.self_attn.attn.quantized_layers()
+                + l.cross_music.attn.quantized_layers()
+                + l.cross_genre.attn.quantized_layers()
+                + l.ffn.ffn.quantized_layers();
+            n += l.mamba.as_ref().map_or(0, |m| m.mamba.quantized_layers());
+        }
+        n
     }
 
     /// The configuration.

@@ -9,6 +9,7 @@
 pub mod attention;
 pub mod audio;
 pub mod beats;
+pub mod dance;
 pub mod dataset;
 pub mod eval_tokenizer;
 pub mod features;
@@ -18,6 +19,7 @@ pub mod generator;
 pub mod mamba;
 pub mod metrics;
 pub mod nn;
+pub mod quantize;
 pub mod synth;
 pub mod tokenizer;
 pub mod train;

@@ -15,7 +15,9 @@
 //! `y · SiLU(z)` → `out_proj`. `A = −exp(A_log)`.
 
 use candle_core::{DType, Device, IndexOp, Result, Tensor, D};
-use candle_nn::{linear_no_bias, Init, Linear, Module, VarBuilder};
+use candle_nn::{Init, Module, VarBuilder};
+
+use crate::quantize::{linear_from, linear_no_bias, QLinear as Linear};
 
 /// Sizes of a Mamba block.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -134,17 +136,24 @@ impl MambaBlock {
         let dt_proj = {
             let vbd = vb.pp("dt_proj");
             let bw = (r as f64).powf(-0.5);
-            let w = vbd.get_with_hints((di, r), "weight", Init::Uniform { lo: -bw, up: bw })?;
-            // inverse softplus of 0.001 and 0.1
-            let b = vbd.get_with_hints(
+            linear_from(
+                r,
                 di,
-                "bias",
-                Init::Uniform {
-                    lo: (0.001f64.exp_m1()).ln(),
-                    up: (0.1f64.exp_m1()).ln(),
+                &vbd,
+                || vbd.get_with_hints((di, r), "weight", Init::Uniform { lo: -bw, up: bw }),
+                // inverse softplus of 0.001 and 0.1
+                || {
+                    vbd.get_with_hints(
+                        di,
+                        "bias",
+                        Init::Uniform {
+                            lo: (0.001f64.exp_m1()).ln(),
+                            up: (0.1f64.exp_m1()).ln(),
+                        },
+                    )
+                    .map(Some)
                 },
-            )?;
-            Linear::new(w, Some(b))
+            )?
         };
         let a_log = vb.get_with_hints(
             (di, n),
@@ -167,6 +176,14 @@ impl MambaBlock {
             d_skip,
             out_proj,
         })
+    }
+
+    /// Number of projections running quantized weights.
+    pub fn quantized_layers(&self) -> usize {
+        [&self.in_proj, &self.x_proj, &self.dt_proj, &self.out_proj]
+            .iter()
+            .filter(|l| l.is_quantized())
+            .count()
     }
 
     /// The block's sizes.

@@ -8,6 +8,7 @@ pub mod devices;
 pub mod eval;
 pub mod features;
 pub mod pose;
+pub mod quantize;
 pub mod retarget;
 pub mod rig;
 mod rig_arg;

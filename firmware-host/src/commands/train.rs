@@ -211,7 +211,7 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
         ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {pos}/{len} {msg}")
             .context("progress bar template")?,
     );
-    let mut prep = |split: S, what: &str| -> Result<Vec<model::train::generator::ClipData>> {
+    let prep = |split: S, what: &str| -> Result<Vec<model::train::generator::ClipData>> {
         bar.set_message(format!("{what} clips: features + tokens"));
         let (clips, skipped) = prepare_clips(
             data.clips(split),
