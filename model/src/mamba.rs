@@ -4,7 +4,7 @@
 //! (2023), as used by MATHDance's Hybrid Music-to-Dance Generation stage (the "Mamba"
 //! sub-module of every music-encoder and dance-decoder layer). Unlike candle-transformers'
 //! `mamba.rs` (inference only, step by step), this block trains: the selective scan runs
-//! sequentially over time with ordinary differentiable candle ops, which is fine for the
+//! sequentially over time (one custom op with its backward, `crate::scan`), which is fine for the
 //! ≤ 64-token sequences the generator is trained on (45 tokens = 12 s). The recurrent form
 //! [`MambaBlock::step`] with a [`MambaState`] (convolution window + SSM state) is what
 //! streaming inference uses; a test pins the two to the same outputs.
@@ -203,10 +203,10 @@ impl MambaBlock {
     }
 
     /// Whole-sequence forward from the zero state: `xs` is B × L × d, returns B × L × d.
-    /// The scan is sequential over L (allocates per step; meant for training lengths).
+    /// The scan is sequential over L ([`crate::scan`], one op with a hand backward pass).
     pub fn forward(&self, xs: &Tensor) -> Result<Tensor> {
         let (b, l, _) = xs.dims3()?;
-        let (di, n, k) = (self.cfg.d_inner(), self.cfg.d_state, self.cfg.d_conv);
+        let (di, k) = (self.cfg.d_inner(), self.cfg.d_conv);
         let xz = self.in_proj.forward(xs)?;
         let x = xz.narrow(2, 0, di)?;
         let z = xz.narrow(2, di, di)?;
@@ -224,14 +224,7 @@ impl MambaBlock {
         let dbx = (&delta * &x)?
             .unsqueeze(3)?
             .broadcast_mul(&bm.unsqueeze(2)?)?; // B L di n
-        let mut h = Tensor::zeros((b, di, n), xs.dtype(), xs.device())?;
-        let mut ys = Vec::with_capacity(l);
-        for t in 0..l {
-            h = ((da.i((.., t))? * &h)? + dbx.i((.., t))?)?;
-            let ct = cm.i((.., t))?.unsqueeze(1)?; // B 1 n
-            ys.push(h.broadcast_mul(&ct)?.sum(2)?); // B di
-        }
-        let y = Tensor::stack(&ys, 1)?; // B L di
+        let y = crate::scan::selective_scan(&da, &dbx, &cm)?; // B L di
         let y = (y + x.broadcast_mul(&self.d_skip)?)?;
         let y = (y * candle_nn::ops::silu(&z)?)?;
         self.out_proj.forward(&y)
