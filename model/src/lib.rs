@@ -20,6 +20,7 @@ pub mod mamba;
 pub mod metrics;
 pub mod nn;
 pub mod quantize;
+pub mod scan;
 pub mod synth;
 pub mod tokenizer;
 pub mod train;
