@@ -11,8 +11,8 @@
 //! played back to back sit at multiples of length / beats from 0.
 
 use model::audio::{decode_file, Audio};
-use model::beats::{beat_track, f_measure, OnlineBeatTracker};
-use model::features::{extract, COL_ONSET, FEATURE_FPS};
+use model::beats::{beat_track, f_measure};
+use model::features::{extract_frames, COL_ONSET, FEATURE_FPS};
 use std::path::Path;
 
 const DIR: &str = "/usr/share/sonic-pi/samples";
@@ -22,19 +22,22 @@ const DIR: &str = "/usr/share/sonic-pi/samples";
 /// breakbeat one bar (126 BPM), compus four bars (148 BPM), garzul, mika and safari four
 /// bars (120 BPM), industrial half a bar (136 BPM).
 ///
-/// Known weak (measured, printed, not asserted — see the closing note of the branch):
-/// offline, safari is estimated at ≈157 BPM (a 4:3 error on its shuffled pattern);
-/// online, amen_full, compus, safari and breakbeat stay below F 0.8 (the causal tracker
-/// has no metrical-level check yet, unlike the offline one).
+/// All are asserted: offline tempo within 2 % and F ≥ 0.9; online (the extractor's own
+/// tracker, as in live mode) F ≥ 0.8 from the fifth beat on, median tempo within 2 %
+/// and at least 90 % of the frames after the fourth beat within 2 %. Known weak
+/// (measured on 40 s tilings, not asserted): safari's beat phase is fragile — the
+/// broadband and bass onsets favour opposite phases of its 3+3+2 pattern — and over 40 s
+/// the online tracker slips to the off-beat after about 25 s (F 0.59) while the offline
+/// tracker keeps 120 BPM but loses the phase (F 0.48); the other seven stay ≥ 0.95.
 const LOOPS: [(&str, u32, bool, bool); 8] = [
     ("loop_amen.flac", 4, true, true),
-    ("loop_amen_full.flac", 16, true, false),
-    ("loop_breakbeat.flac", 4, true, false),
-    ("loop_compus.flac", 16, true, false),
+    ("loop_amen_full.flac", 16, true, true),
+    ("loop_breakbeat.flac", 4, true, true),
+    ("loop_compus.flac", 16, true, true),
     ("loop_garzul.flac", 16, true, true),
     ("loop_industrial.flac", 2, true, true),
     ("loop_mika.flac", 16, true, true),
-    ("loop_safari.flac", 16, false, false),
+    ("loop_safari.flac", 16, true, true),
 ];
 
 fn load(name: &str) -> Audio {
@@ -84,24 +87,34 @@ fn cc0_loops_tempo_within_two_percent_and_beats_f_measure() {
     for (name, beats, check_offline, check_online) in LOOPS {
         let raw = load(name);
         let (audio, truth, bpm) = tiled(&raw, beats, 20.0);
-        let onset: Vec<f32> = extract(&audio)
-            .unwrap()
-            .iter()
-            .map(|f| f[COL_ONSET])
-            .collect();
+        // One pass of the live pipeline: the features and the online tracker inside the
+        // extractor (which also sees the bass-band onset).
+        let frames = extract_frames(&audio).unwrap();
+        let onset: Vec<f32> = frames.iter().map(|f| f.values[COL_ONSET]).collect();
         let track = beat_track(&onset, FEATURE_FPS);
         let err = (f64::from(track.tempo_bpm) / bpm - 1.0).abs();
         let f_off = f_measure(&truth, &track.beats_s, 0.07);
 
-        let mut online = OnlineBeatTracker::new(FEATURE_FPS);
-        let mut online_beats = Vec::new();
-        for &o in &onset {
-            let s = online.push_frame(o);
-            if s.is_beat {
-                online_beats.push(s.last_beat_s);
-            }
-        }
+        let online_beats: Vec<f64> = frames
+            .iter()
+            .filter(|f| f.beat.is_beat)
+            .map(|f| f.beat.last_beat_s)
+            .collect();
         let after = truth[4] - 0.035;
+        // Tempo after the fourth beat: its median, and the share of frames within 2 %.
+        let mut tempi: Vec<f64> = frames
+            .iter()
+            .filter(|f| f.end_s() >= after)
+            .map(|f| f64::from(f.beat.tempo_bpm))
+            .collect();
+        let held = tempi
+            .iter()
+            .filter(|&&b| (b / bpm - 1.0).abs() < 0.02)
+            .count() as f64
+            / tempi.len().max(1) as f64;
+        tempi.sort_by(f64::total_cmp);
+        let online_bpm = tempi.get(tempi.len() / 2).copied().unwrap_or(0.0);
+        let err_on = (online_bpm / bpm - 1.0).abs();
         let t_on: Vec<f64> = truth.iter().copied().filter(|&t| t >= after).collect();
         let e_on: Vec<f64> = online_beats
             .iter()
@@ -110,16 +123,19 @@ fn cc0_loops_tempo_within_two_percent_and_beats_f_measure() {
             .collect();
         let f_on = f_measure(&t_on, &e_on, 0.07);
         lines.push(format!(
-            "{name}: {:.3} s × {beats} beats = {bpm:.2} BPM; offline {:.2} BPM ({:.2}%), F {f_off:.3}; online F {f_on:.3}",
+            "{name}: {:.3} s × {beats} beats = {bpm:.2} BPM; offline {:.2} BPM ({:.2}%), F {f_off:.3}; \
+             online median {online_bpm:.2} BPM ({:.2}%, {:.0}% of frames within 2%), F {f_on:.3}",
             raw.duration_s(),
             track.tempo_bpm,
-            100.0 * err
+            100.0 * err,
+            100.0 * err_on,
+            100.0 * held
         ));
         if check_offline {
             ok &= err < 0.02 && f_off >= 0.9;
         }
         if check_online {
-            ok &= f_on >= 0.8;
+            ok &= f_on >= 0.8 && err_on < 0.02 && held >= 0.9;
         }
     }
     let text = lines.join("\n");

@@ -3,9 +3,19 @@
 use model::audio::synth::{click_track, drum_track};
 use model::audio::Audio;
 use model::beats::{f_measure, BeatState, OnlineBeatTracker};
-use model::features::{extract, COL_ONSET, FEATURE_FPS};
+use model::features::{extract, extract_frames, COL_ONSET, FEATURE_FPS};
 
+/// The tracker states of the live pipeline (the extractor's own tracker).
 fn run(audio: &Audio) -> Vec<BeatState> {
+    extract_frames(audio)
+        .unwrap()
+        .iter()
+        .map(|f| f.beat)
+        .collect()
+}
+
+/// The tracker fed the full-band onset alone (no bass band).
+fn run_full_band(audio: &Audio) -> Vec<BeatState> {
     let onset: Vec<f32> = extract(audio)
         .unwrap()
         .iter()
@@ -28,25 +38,30 @@ fn after(xs: &[f64], t: f64) -> Vec<f64> {
 }
 
 #[test]
-fn online_f_measure_after_four_beats_on_synth_tracks() {
+fn online_f_measure_after_four_beats_and_tempo_on_synth_tracks() {
     let mut lines = Vec::new();
     let mut ok = true;
     for bpm in [60.0, 75.0, 90.0, 100.0, 120.0, 140.0, 160.0, 180.0, 200.0] {
-        let (audio, truth) = drum_track(bpm, 15.0, 48_000, 0.3);
-        let states = run(&audio);
-        let start = truth[4] - 0.035;
-        let f = f_measure(
-            &after(&truth, start),
-            &after(&beats_of(&states), start),
-            0.07,
-        );
-        let last = states.last().unwrap();
-        let terr = (f64::from(last.tempo_bpm) / bpm - 1.0).abs();
-        lines.push(format!(
-            "{bpm}: F {f:.3}, tempo {:.2}, conf {:.2}",
-            last.tempo_bpm, last.confidence
-        ));
-        ok &= f >= 0.8 && terr < 0.03;
+        for (kind, (audio, truth)) in [
+            ("drum", drum_track(bpm, 15.0, 48_000, 0.3)),
+            ("click", click_track(bpm, 15.0, 44_100, 0.25)),
+        ] {
+            for (feed, states) in [("bands", run(&audio)), ("full", run_full_band(&audio))] {
+                let start = truth[4] - 0.035;
+                let f = f_measure(
+                    &after(&truth, start),
+                    &after(&beats_of(&states), start),
+                    0.07,
+                );
+                let last = states.last().unwrap();
+                let terr = (f64::from(last.tempo_bpm) / bpm - 1.0).abs();
+                lines.push(format!(
+                    "{kind} {bpm} ({feed}): F {f:.3}, tempo {:.2}, conf {:.2}",
+                    last.tempo_bpm, last.confidence
+                ));
+                ok &= f >= 0.8 && terr < 0.02;
+            }
+        }
     }
     let text = lines.join("\n");
     println!("{text}");

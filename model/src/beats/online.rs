@@ -1,27 +1,41 @@
 //! A causal tempo and phase tracker for live mode, updated every feature frame.
 
-use super::tempo::{max_lag, tempo_from_acf, MAX_BPM};
+use super::tempo::{
+    max_lag, metrical_fit, metrical_prior, metrical_tempo, DOUBLE_RATIO, MAX_BPM, MIN_BPM,
+};
 use super::{frame_time_s, SILENCE_ONSET};
 
-/// Time constant of the exponentially weighted autocorrelation, in seconds: short enough
-/// to follow a tempo change within a few beats, long enough to be stable.
-const ACF_TAU_S: f32 = 1.0;
+/// Time constant of the long autocorrelation that decides the tempo, in seconds: two
+/// bars at 120 BPM, enough to see the bar repeat.
+const ACF_LONG_TAU_S: f32 = 4.0;
+/// Time constant of the short autocorrelation that detects tempo changes, in seconds.
+const ACF_SHORT_TAU_S: f32 = 0.75;
+/// A tempo change is declared when the current tempo (or its double or half) explains
+/// the last second less than this fraction as well as the best tempo for it…
+const CHANGE_RATIO: f32 = 0.5;
+/// …for this long, in seconds.
+const CHANGE_S: f32 = 0.2;
 /// Time constant of the activity level (recent onset energy), in seconds.
 const ACTIVITY_TAU_S: f32 = 1.0;
-/// Seconds of onset history kept (for the detrending mean and the phase search).
-const HISTORY_S: f32 = 8.0;
-/// Length of the causal detrending mean, in seconds.
-const DETREND_S: f32 = 0.5;
-/// Beats back that the phase search looks.
-const PHASE_BEATS: usize = 4;
-/// Weight ratio between successive past beats in the phase search.
-const PHASE_DECAY: f32 = 0.7;
+/// Beats back that the phase comb sums (equal weights: a bar pattern of up to four
+/// bars of 4/4 counts every one of its beats once).
+const PHASE_BEATS: usize = 16;
 /// Phase grid step, in frames.
 const PHASE_STEP: f32 = 0.25;
+/// Weight of the bass-band comb against the full-band comb in the phase choice, each
+/// normalised by its best phase. Kick drums mark the beat more reliably than the
+/// broadband onset, whose strongest hits in syncopated or shuffled patterns may fall
+/// between beats; the full band still leads, as bass lines are syncopated too.
+const BASS_WEIGHT: f32 = 0.5;
+/// Length of the causal detrending mean, in seconds.
+const DETREND_S: f32 = 0.5;
 /// Relative tempo difference under which a new estimate is blended in, not switched to.
 const SAME_TEMPO: f32 = 0.04;
 /// Seconds a different tempo must persist before the tracker switches to it.
-const SWITCH_S: f32 = 0.2;
+const SWITCH_S: f32 = 1.0;
+/// Fraction of [`DOUBLE_RATIO`] that keeps the double tempo once the tracker is at it
+/// (hysteresis against flipping between the two).
+const KEEP_DOUBLE: f32 = 0.7;
 /// Confidence under which no beat is flagged.
 const MIN_CONFIDENCE: f32 = 0.1;
 
@@ -42,30 +56,55 @@ pub struct BeatState {
 }
 
 /// Causal beat tracker: feed it one onset-strength value per frame with
-/// [`OnlineBeatTracker::push_frame`].
+/// [`OnlineBeatTracker::push_frame`], or the full-band and bass-band onsets with
+/// [`OnlineBeatTracker::push_frame_bands`] (what the feature extractor does).
 ///
-/// Tempo comes from an exponentially weighted autocorrelation of the detrended onset
-/// envelope (time constant 1 s) scored exactly like the offline [`super::estimate_tempo`];
-/// a tempo change is adopted once it persists for 0.2 s. Phase comes from matching a comb
-/// of the last four beat periods against the envelope; the next beat is the first grid
-/// point after the last flagged beat, and a beat is flagged in the frame it falls in. In
-/// silence the activity, hence the confidence, drops to zero and no beat is flagged;
-/// the autocorrelation forgets old music within a few seconds, so it recovers.
+/// **Tempo** (two states, after Davies and Plumbley's two-state model): a long
+/// exponentially weighted autocorrelation (time constant 4 s) of the detrended onset
+/// envelope is scored by the metrical comb (`prior · ∛(ACF(P)·ACF(2P)·ACF(4P))`, a
+/// pulse that repeats and fits a repeating 4/4 bar), refined to a fraction of a frame,
+/// with a double-tempo check for alternating accents; a different tempo is adopted once
+/// it persists for 0.2 s. A short autocorrelation (0.75 s) watches for tempo changes:
+/// when the current tempo, its double and its half all explain the last second less
+/// than half as well as the short-term best for 0.2 s, the long memory is replaced by
+/// the short one, so a new tempo is followed within about two beats.
 ///
-/// `push_frame` allocates nothing (all buffers are sized at construction).
+/// **Phase**: a comb of the last 16 beat periods (since the last tempo change) slides
+/// over the detrended full-band and bass-band envelopes; the phase maximising the
+/// full-band comb plus half the bass-band comb (each normalised by its best phase)
+/// places the beat grid. The next beat is the first grid point after the last flagged
+/// beat, and a beat is flagged in the frame it falls in.
+///
+/// **Silence**: the activity, hence the confidence, drops to zero and no beat is
+/// flagged; the autocorrelations forget old music within seconds, so it recovers.
+///
+/// `push_frame` allocates nothing (all buffers are sized at construction) and costs a
+/// few microseconds.
 #[derive(Debug, Clone)]
 pub struct OnlineBeatTracker {
     fps: f32,
-    /// Raw onset history (ring), for the detrending mean.
+    /// Raw full-band onset history (ring), for the detrending mean.
     raw: Vec<f32>,
-    /// Detrended onset history (ring).
+    /// Raw bass-band onset history (ring).
+    raw_bass: Vec<f32>,
+    /// Detrended full-band onset history (ring).
     hist: Vec<f32>,
+    /// Detrended bass-band onset history (ring).
+    hist_bass: Vec<f32>,
     head: usize,
     frames: u64,
     raw_sum: f64,
+    bass_sum: f64,
     detrend_len: usize,
-    acf: Vec<f32>,
-    acf_decay: f32,
+    acf_long: Vec<f32>,
+    long_decay: f32,
+    acf_short: Vec<f32>,
+    short_decay: f32,
+    /// Consecutive frames in which the short memory contradicted the tempo.
+    change_frames: u32,
+    /// Frame of the last tempo change (the phase comb and the period refinement look
+    /// no further back).
+    change_at: f64,
     activity: f32,
     activity_decay: f32,
     activity_peak: f32,
@@ -76,6 +115,9 @@ pub struct OnlineBeatTracker {
     salience: f32,
     next_beat: f64,
     last_beat: f64,
+    /// Scratch: full-band and bass-band comb per phase step.
+    comb_full: Vec<f32>,
+    comb_bass: Vec<f32>,
 }
 
 impl OnlineBeatTracker {
@@ -86,17 +128,28 @@ impl OnlineBeatTracker {
         } else {
             30.0
         };
-        let len = ((HISTORY_S * fps).ceil() as usize).max(max_lag(fps) + 2);
+        let max_period = 60.0 * fps / MIN_BPM;
+        // The phase comb reaches PHASE_BEATS periods plus one phase back.
+        let len =
+            (((PHASE_BEATS + 1) as f32 * max_period).ceil() as usize + 2).max(max_lag(fps) + 2);
+        let steps = (max_period / PHASE_STEP).ceil() as usize + 1;
         Self {
             fps,
             raw: vec![0.0; len],
+            raw_bass: vec![0.0; len],
             hist: vec![0.0; len],
+            hist_bass: vec![0.0; len],
             head: 0,
             frames: 0,
             raw_sum: 0.0,
+            bass_sum: 0.0,
             detrend_len: ((DETREND_S * fps).round() as usize).max(1),
-            acf: vec![0.0; max_lag(fps) + 1],
-            acf_decay: (-1.0 / (ACF_TAU_S * fps)).exp(),
+            acf_long: vec![0.0; max_lag(fps) + 1],
+            long_decay: (-1.0 / (ACF_LONG_TAU_S * fps)).exp(),
+            acf_short: vec![0.0; max_lag(fps) + 1],
+            short_decay: (-1.0 / (ACF_SHORT_TAU_S * fps)).exp(),
+            change_frames: 0,
+            change_at: 0.0,
             activity: 0.0,
             activity_decay: (-1.0 / (ACTIVITY_TAU_S * fps)).exp(),
             activity_peak: 0.0,
@@ -107,6 +160,8 @@ impl OnlineBeatTracker {
             salience: 0.0,
             next_beat: f64::NAN,
             last_beat: f64::NAN,
+            comb_full: vec![0.0; steps],
+            comb_bass: vec![0.0; steps],
         }
     }
 
@@ -115,54 +170,66 @@ impl OnlineBeatTracker {
         self.frames
     }
 
-    /// Detrended onset `back` frames before the newest (0 = newest), 0 before the start.
-    fn past(&self, back: usize) -> f32 {
-        if back as u64 >= self.frames || back >= self.hist.len() {
+    /// Value `back` frames before the newest (0 = newest) of a history ring, 0 before
+    /// the start.
+    fn ring(&self, buf: &[f32], back: usize) -> f32 {
+        if back as u64 >= self.frames || back >= buf.len() {
             return 0.0;
         }
         // head + n - 1 - back lies in [head, head + n): one conditional subtraction.
-        let n = self.hist.len();
+        let n = buf.len();
         let i = self.head + n - 1 - back;
-        self.hist[if i >= n { i - n } else { i }]
+        buf[if i >= n { i - n } else { i }]
     }
 
-    fn past_interp(&self, back: f32) -> f32 {
-        if back < 0.0 {
+    fn ring_interp(&self, buf: &[f32], back: f32) -> f32 {
+        if back.is_nan() || back < 0.0 {
             return 0.0;
         }
         let i = back.floor() as usize;
         let a = back - i as f32;
-        self.past(i) * (1.0 - a) + self.past(i + 1) * a
+        self.ring(buf, i) * (1.0 - a) + self.ring(buf, i + 1) * a
     }
 
     /// Feeds the onset strength of the next frame; returns the state after it
-    /// (real-time path: no allocation).
+    /// (real-time path: no allocation). The same as [`Self::push_frame_bands`] with the
+    /// full-band onset standing in for the bass band.
     pub fn push_frame(&mut self, onset_strength: f32) -> BeatState {
-        let o = if onset_strength.is_finite() {
-            onset_strength.max(0.0)
-        } else {
-            0.0
-        };
+        self.push_frame_bands(onset_strength, onset_strength)
+    }
+
+    /// Feeds the full-band onset strength of the next frame and the onset strength of
+    /// its bass band (the feature extractor's [`crate::features::FeatureFrame::bass_onset`]);
+    /// returns the state after it (real-time path: no allocation). Non-finite or
+    /// negative values count as 0.
+    pub fn push_frame_bands(&mut self, onset_strength: f32, bass_onset: f32) -> BeatState {
+        let clean = |v: f32| if v.is_finite() { v.max(0.0) } else { 0.0 };
+        let (o, b) = (clean(onset_strength), clean(bass_onset));
         let n = self.raw.len();
         // Causal detrending: subtract the mean of the last DETREND_S seconds.
-        let leaving = if self.frames >= self.detrend_len as u64 {
-            self.raw[(self.head + n - self.detrend_len) % n]
+        let (leaving, leaving_bass) = if self.frames >= self.detrend_len as u64 {
+            let i = (self.head + n - self.detrend_len) % n;
+            (self.raw[i], self.raw_bass[i])
         } else {
-            0.0
+            (0.0, 0.0)
         };
         self.raw[self.head] = o;
+        self.raw_bass[self.head] = b;
         self.raw_sum += f64::from(o) - f64::from(leaving);
+        self.bass_sum += f64::from(b) - f64::from(leaving_bass);
         let count = (self.frames + 1).min(self.detrend_len as u64) as f64;
         let x = (o - (self.raw_sum / count) as f32).max(0.0);
         self.hist[self.head] = x;
+        self.hist_bass[self.head] = (b - (self.bass_sum / count) as f32).max(0.0);
         self.head = (self.head + 1) % n;
         self.frames += 1;
         let t = (self.frames - 1) as f64;
 
-        // Exponentially weighted autocorrelation.
-        for l in 0..self.acf.len() {
-            let y = self.past(l);
-            self.acf[l] = self.acf[l] * self.acf_decay + x * y;
+        // Exponentially weighted autocorrelations, long and short.
+        for l in 0..self.acf_long.len() {
+            let xy = x * self.ring(&self.hist, l);
+            self.acf_long[l] = self.acf_long[l] * self.long_decay + xy;
+            self.acf_short[l] = self.acf_short[l] * self.short_decay + xy;
         }
         self.activity = self.activity * self.activity_decay + (1.0 - self.activity_decay) * o;
         self.activity_peak = self.activity_peak.max(self.activity) * 0.9995;
@@ -172,19 +239,27 @@ impl OnlineBeatTracker {
         self.onset_peak = (self.onset_peak * 0.9977).max(o);
         let window = (self.fps.round() as usize).min(n);
         let recent_max = (0..window)
-            .map(|b| self.raw[(self.head + n - 1 - b) % n])
+            .map(|back| self.ring(&self.raw, back))
             .fold(0.0f32, f32::max);
         let active =
             self.activity > SILENCE_ONSET && recent_max > SILENCE_ONSET.max(0.05 * self.onset_peak);
         if active && self.frames as f32 > self.fps {
-            let est = tempo_from_acf(&self.acf, self.fps);
+            if self.period > 0.0 {
+                self.watch_for_change(t);
+            }
+            let since_change = (t - self.change_at) as f32;
+            let est = metrical_tempo(&self.acf_long, self.fps, since_change);
             if est.bpm > 0.0 {
                 let mut period = 60.0 * self.fps / est.bpm;
-                // Octave check (the offline tracker's metrical-level search is too costly
-                // per frame): if the half period repeats at least 0.35 times as strongly as the
-                // period, every other pulse is being skipped; double the tempo.
+                let at_double =
+                    self.period > 0.0 && (0.5 * period / self.period - 1.0).abs() < SAME_TEMPO;
+                let ratio = if at_double {
+                    KEEP_DOUBLE * DOUBLE_RATIO
+                } else {
+                    DOUBLE_RATIO
+                };
                 let half = self.acf_at(0.5 * period);
-                if 2.0 * est.bpm <= MAX_BPM * 1.03 && half >= 0.35 * self.acf_at(period) {
+                if 2.0 * est.bpm <= MAX_BPM * 1.03 && half >= ratio * self.acf_at(period) {
                     period *= 0.5;
                 }
                 self.update_period(period);
@@ -205,7 +280,7 @@ impl OnlineBeatTracker {
         let mut is_beat = false;
         if self.period > 0.0 && confidence >= MIN_CONFIDENCE {
             let p = f64::from(self.period);
-            let phase = self.best_phase();
+            let phase = self.best_phase(t);
             // Grid: beats at t - phase + k p. Next candidate after the refractory time.
             let grid0 = t - f64::from(phase);
             let after = if self.last_beat.is_nan() {
@@ -243,6 +318,37 @@ impl OnlineBeatTracker {
         }
     }
 
+    /// The second state of the tempo model: if the current tempo (or its double or
+    /// half) explains the short memory much worse than the best tempo for it, for
+    /// `CHANGE_S`, the music has changed: restart the long memory from the short one.
+    fn watch_for_change(&mut self, t: f64) {
+        let short = metrical_tempo(&self.acf_short, self.fps, f32::INFINITY);
+        if short.bpm <= 0.0 {
+            return;
+        }
+        let fit = |period: f32| {
+            if period.is_nan() || period <= 0.0 || period >= self.acf_short.len() as f32 {
+                return 0.0;
+            }
+            metrical_fit(&self.acf_short, period) * metrical_prior(60.0 * self.fps / period)
+        };
+        let current = fit(self.period)
+            .max(fit(2.0 * self.period))
+            .max(fit(0.5 * self.period));
+        if current < CHANGE_RATIO * fit(60.0 * self.fps / short.bpm) {
+            self.change_frames += 1;
+        } else {
+            self.change_frames = 0;
+        }
+        if self.change_frames as f32 >= CHANGE_S * self.fps {
+            self.acf_long.copy_from_slice(&self.acf_short);
+            self.change_frames = 0;
+            self.candidate_frames = 0;
+            self.period = 0.0;
+            self.change_at = t;
+        }
+    }
+
     fn update_period(&mut self, p_new: f32) {
         if self.period <= 0.0 {
             self.period = p_new;
@@ -267,29 +373,42 @@ impl OnlineBeatTracker {
     }
 
     fn acf_at(&self, lag: f32) -> f32 {
-        let i = lag.floor() as usize;
-        if i + 1 >= self.acf.len() {
+        if !(lag >= 0.0 && lag + 1.0 < self.acf_long.len() as f32) {
             return 0.0;
         }
+        let i = lag.floor() as usize;
         let a = lag - i as f32;
-        self.acf[i] * (1.0 - a) + self.acf[i + 1] * a
+        self.acf_long[i] * (1.0 - a) + self.acf_long[i + 1] * a
     }
 
-    /// Frames back from the newest frame to the most recent beat of the best grid.
-    fn best_phase(&self) -> f32 {
+    /// Sum of a detrended history at `phase` frames back and at whole periods before it.
+    fn comb(&self, buf: &[f32], phase: f32, beats: usize) -> f32 {
+        (0..beats)
+            .map(|k| self.ring_interp(buf, phase + k as f32 * self.period))
+            .sum()
+    }
+
+    /// Frames back from the newest frame (`t`) to the most recent beat of the best grid.
+    fn best_phase(&mut self, t: f64) -> f32 {
         let p = self.period;
-        let steps = (p / PHASE_STEP).ceil() as usize;
+        let steps = ((p / PHASE_STEP).ceil() as usize).min(self.comb_full.len());
+        let since = (t - self.change_at) as f32;
+        let beats = ((since / p).floor() as usize + 1).clamp(1, PHASE_BEATS);
+        let (mut top_full, mut top_bass) = (f32::MIN_POSITIVE, f32::MIN_POSITIVE);
+        for i in 0..steps {
+            let phase = i as f32 * PHASE_STEP;
+            let full = self.comb(&self.hist, phase, beats);
+            let bass = self.comb(&self.hist_bass, phase, beats);
+            self.comb_full[i] = full;
+            self.comb_bass[i] = bass;
+            top_full = top_full.max(full);
+            top_bass = top_bass.max(bass);
+        }
         let mut best = (0.0f32, f32::NEG_INFINITY);
         for i in 0..steps {
-            let phi = i as f32 * PHASE_STEP;
-            let mut s = 0.0;
-            let mut w = 1.0;
-            for k in 0..PHASE_BEATS {
-                s += w * self.past_interp(phi + k as f32 * p);
-                w *= PHASE_DECAY;
-            }
+            let s = self.comb_full[i] / top_full + BASS_WEIGHT * self.comb_bass[i] / top_bass;
             if s > best.1 {
-                best = (phi, s);
+                best = (i as f32 * PHASE_STEP, s);
             }
         }
         best.0

@@ -8,11 +8,12 @@ pub const MAX_BPM: f32 = 200.0;
 pub const PRIOR_BPM: f32 = 120.0;
 /// Width of the prior, in octaves (one standard deviation).
 const PRIOR_OCTAVES: f32 = 0.7;
-/// Largest multiple of the period the comb looks at.
+/// Largest multiple of the period the comb looks at (the bar of 4/4).
 const COMB_TERMS: usize = 4;
-/// Weight of the half-period penalty: a candidate whose half period also repeats is
-/// probably half the true tempo.
-const HALF_PENALTY: f32 = 0.5;
+/// Double the tempo when the autocorrelation at half the period reaches this fraction
+/// of that at the period: the faster pulse is there, with alternating accents (a snare
+/// on every other beat) that the metrical comb reads as the slower one.
+pub(crate) const DOUBLE_RATIO: f32 = 0.35;
 /// Coarse grid step in BPM, then a fine search around the best.
 const COARSE_STEP: f32 = 0.5;
 
@@ -65,10 +66,11 @@ pub fn autocorrelation(x: &[f32], max_lag: usize) -> Vec<f32> {
 }
 
 fn interp(acf: &[f32], lag: f32) -> f32 {
-    let i = lag.floor() as usize;
-    if i + 1 >= acf.len() {
+    // Also rejects NaN and infinite lags (the cast below would saturate).
+    if !(lag >= 0.0 && lag + 1.0 < acf.len() as f32) {
         return 0.0;
     }
+    let i = lag.floor() as usize;
     let a = lag - i as f32;
     acf[i] * (1.0 - a) + acf[i + 1] * a
 }
@@ -78,85 +80,143 @@ pub(crate) fn prior(bpm: f32) -> f32 {
     (-0.5 * z * z).exp()
 }
 
-/// Score of `bpm` given a normalised autocorrelation (`acf[0] == 1`):
-/// `ACF(P)^¼ · mean(ACF(2P), ACF(4P))^¾ − ½ ACF(P/2)`, times the prior. Pulses must
-/// repeat at the beat and line up at the half-bar and bar levels; a candidate whose
-/// half period also repeats is missing every other pulse, so probably half the tempo.
-///
-/// `scale` normalises an unnormalised autocorrelation (`1 / acf[0]`), so no copy is made.
-pub(crate) fn score(acf: &[f32], scale: f32, fps: f32, bpm: f32) -> f32 {
-    score_with_prior(acf, scale, fps, bpm, prior(bpm))
-}
-
-fn score_with_prior(acf: &[f32], scale: f32, fps: f32, bpm: f32, prior_w: f32) -> f32 {
-    let period = 60.0 * fps / bpm;
-    let at = |lag: f32| (interp(acf, lag) * scale).max(0.0);
-    let beat = at(period);
-    let bar = 0.5 * (at(2.0 * period) + at(4.0 * period));
-    // beat^¼ · bar^¾ with square roots (powf is the hot spot of the online tracker).
-    let comb = (beat * bar * bar * bar).sqrt().sqrt();
-    let half = at(0.5 * period);
-    (comb - HALF_PENALTY * half) * prior_w
-}
-
 /// Number of candidates on the coarse grid.
 const COARSE_COUNT: usize = ((MAX_BPM - MIN_BPM) / COARSE_STEP) as usize + 1;
 
-/// The prior on the coarse grid, computed once.
-fn coarse_prior() -> &'static [f32; COARSE_COUNT] {
-    static TABLE: std::sync::OnceLock<[f32; COARSE_COUNT]> = std::sync::OnceLock::new();
-    TABLE.get_or_init(|| std::array::from_fn(|i| prior(MIN_BPM + i as f32 * COARSE_STEP)))
+/// Width of the prior of the metrical comb, in octaves (one standard deviation): the
+/// tactus prior of Klapuri, Eronen and Astola (2006) is log-normal with σ ≈ 0.3 in
+/// natural-log units (0.4 octave); 0.5 octave leaves room for 60 and 200 BPM pulses.
+const METRICAL_PRIOR_OCTAVES: f32 = 0.5;
+
+/// The log-normal tempo prior of the metrical comb (1 at [`PRIOR_BPM`]).
+pub(crate) fn metrical_prior(bpm: f32) -> f32 {
+    let z = (bpm / PRIOR_BPM).log2() / METRICAL_PRIOR_OCTAVES;
+    (-0.5 * z * z).exp()
 }
 
-/// Best tempo for an autocorrelation (unnormalised; `acf[0]` is the energy).
-/// Allocation-free: the online tracker calls it every frame.
-pub(crate) fn tempo_from_acf(acf: &[f32], fps: f32) -> TempoEstimate {
+/// The metrical prior on the coarse grid, cubed (the comb compares `prior³ · product`
+/// so that no cube root is taken per candidate), computed once.
+fn coarse_metrical_prior_cubed() -> &'static [f32; COARSE_COUNT] {
+    static TABLE: std::sync::OnceLock<[f32; COARSE_COUNT]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        std::array::from_fn(|i| metrical_prior(MIN_BPM + i as f32 * COARSE_STEP).powi(3))
+    })
+}
+
+/// Product of the normalised autocorrelation at one, two and four periods (beat, half
+/// bar and bar of 4/4), each clamped at 0: the cube of their geometric mean.
+fn metrical_cubed(acf: &[f32], scale: f32, period: f32) -> f32 {
+    let at = |lag: f32| (interp(acf, lag) * scale).max(0.0);
+    at(period) * at(2.0 * period) * at(4.0 * period)
+}
+
+/// How well a tempo of `period` frames explains an envelope with autocorrelation `acf`
+/// (unnormalised): the geometric mean of its normalised autocorrelation at one, two and
+/// four periods, in `[0, 1]`, without the prior.
+pub(crate) fn metrical_fit(acf: &[f32], period: f32) -> f32 {
     let energy = acf.first().copied().unwrap_or(0.0);
-    if energy <= 0.0 || !energy.is_finite() {
-        return TempoEstimate {
-            bpm: 0.0,
-            confidence: 0.0,
-        };
+    if energy <= 0.0 || !energy.is_finite() || !(period.is_finite() && period > 0.0) {
+        return 0.0;
     }
-    let scale = 1.0 / energy;
-    let priors = coarse_prior();
-    let mut best = (MIN_BPM, f32::NEG_INFINITY);
-    let mut sum = 0.0f32;
-    let mut count = 0usize;
-    for (i, &w) in priors.iter().enumerate() {
-        let bpm = MIN_BPM + i as f32 * COARSE_STEP;
-        let s = score_with_prior(acf, scale, fps, bpm, w);
-        sum += s.max(0.0);
-        count += 1;
-        if s > best.1 {
-            best = (bpm, s);
-        }
+    metrical_cubed(acf, 1.0 / energy, period).cbrt()
+}
+
+/// Sub-frame period: the autocorrelation peak nearest the longest multiple of `period`
+/// (4, 2 or 1 periods) that lies below `max_lag`, located by parabolic interpolation and
+/// divided by that multiple. Linear interpolation alone biases the period to whole
+/// frames (a 1 % tempo error at 140 BPM, which smears a phase comb over 16 beats).
+/// `None` when no clean peak lies within 3 % of the expected lag.
+pub(crate) fn refine_period(acf: &[f32], period: f32, max_lag: f32) -> Option<f32> {
+    if !(period.is_finite() && period > 0.0) {
+        return None;
     }
-    // Fine search around the coarse optimum.
-    let centre = best.0;
-    for i in -20..=20 {
-        let bpm = (centre + i as f32 * COARSE_STEP / 20.0).clamp(MIN_BPM, MAX_BPM);
-        if i == 0 {
+    for k in [4.0f32, 2.0, 1.0] {
+        let lag = k * period;
+        if lag + 1.0 > max_lag {
             continue;
         }
-        let s = score(acf, scale, fps, bpm);
+        let c = lag.round() as usize;
+        if c < 2 || c + 2 >= acf.len() {
+            continue;
+        }
+        let mut i = c;
+        if acf[c - 1] > acf[i] {
+            i = c - 1;
+        }
+        if acf[c + 1] > acf[i] {
+            i = c + 1;
+        }
+        let (a, b, d) = (acf[i - 1], acf[i], acf[i + 1]);
+        let denom = a - 2.0 * b + d;
+        if denom >= 0.0 || b < a || b < d {
+            continue;
+        }
+        let offset = (0.5 * (a - d) / denom).clamp(-0.5, 0.5);
+        let refined = (i as f32 + offset) / k;
+        if (refined / period - 1.0).abs() < 0.03 {
+            return Some(refined);
+        }
+    }
+    None
+}
+
+/// Best tempo by the metrical comb: `prior · (ACF(P) · ACF(2P) · ACF(4P))^⅓` over
+/// 60–200 BPM, for an unnormalised autocorrelation (`acf[0]` is the energy), with the
+/// period refined to a fraction of a frame ([`refine_period`], using lags below
+/// `max_valid_lag` only). Allocation-free: the online tracker calls it every frame.
+///
+/// A tempo must repeat at its own period *and* fit a bar that repeats: the geometric
+/// mean scores zero for a candidate whose own period does not repeat (double the tempo
+/// of a plain pulse), and the bar term rejects pulses that do not divide the bar (the
+/// 3:2 and 4:3 errors of syncopated and shuffled patterns, whose strongest onsets can
+/// repeat every dotted eighth). The confidence is the winning geometric mean times how
+/// much the winner stands out from the mean over all tempi, square-rooted, in `[0, 1]`.
+pub(crate) fn metrical_tempo(acf: &[f32], fps: f32, max_valid_lag: f32) -> TempoEstimate {
+    let none = TempoEstimate {
+        bpm: 0.0,
+        confidence: 0.0,
+    };
+    let energy = acf.first().copied().unwrap_or(0.0);
+    if energy <= 0.0 || !energy.is_finite() {
+        return none;
+    }
+    let scale = 1.0 / energy;
+    let priors = coarse_metrical_prior_cubed();
+    let mut best = (MIN_BPM, 0.0f32);
+    let mut sum = 0.0f32;
+    for (i, &w) in priors.iter().enumerate() {
+        let bpm = MIN_BPM + i as f32 * COARSE_STEP;
+        let s = w * metrical_cubed(acf, scale, 60.0 * fps / bpm);
+        sum += s.cbrt();
         if s > best.1 {
             best = (bpm, s);
         }
     }
-    let mean = sum / count.max(1) as f32;
-    let confidence = if best.1 > 0.0 {
-        ((best.1 - mean) / best.1).clamp(0.0, 1.0) * best.1.min(1.0).sqrt()
-    } else {
-        0.0
-    };
+    if best.1 <= 0.0 {
+        return none;
+    }
+    let centre = best.0;
+    for i in -10..=10 {
+        let bpm = (centre + i as f32 * COARSE_STEP / 10.0).clamp(MIN_BPM, MAX_BPM);
+        let s = metrical_prior(bpm).powi(3) * metrical_cubed(acf, scale, 60.0 * fps / bpm);
+        if s > best.1 {
+            best = (bpm, s);
+        }
+    }
+    let top = best.1.cbrt();
+    let mean = sum / COARSE_COUNT as f32;
+    let geo = top / metrical_prior(best.0);
+    let period = 60.0 * fps / best.0;
+    let bpm = refine_period(acf, period, max_valid_lag).map_or(best.0, |p| 60.0 * fps / p);
     TempoEstimate {
-        bpm: best.0,
-        confidence,
+        bpm,
+        confidence: (((top - mean) / top).clamp(0.0, 1.0) * geo.min(1.0)).sqrt(),
     }
 }
 
-/// Global tempo of an onset envelope sampled at `fps` frames per second.
+/// Global tempo of an onset envelope sampled at `fps` frames per second: the metrical
+/// comb ([`metrical_tempo`]) on the autocorrelation of the detrended envelope, doubled
+/// when the half period repeats at least [`DOUBLE_RATIO`] as strongly as the period.
 ///
 /// Returns `bpm == 0` when the envelope is silent or too short to hold two beats at
 /// the slowest tempo.
@@ -165,10 +225,24 @@ pub fn estimate_tempo(onset: &[f32], fps: f32) -> TempoEstimate {
         bpm: 0.0,
         confidence: 0.0,
     };
-    if onset.iter().all(|&o| o < super::SILENCE_ONSET) || (onset.len() as f32) < 2.0 * fps {
+    if !(fps.is_finite() && fps > 0.0)
+        || onset
+            .iter()
+            .all(|&o| o.is_nan() || o < super::SILENCE_ONSET)
+        || (onset.len() as f32) < 2.0 * fps
+    {
         return silent;
     }
     let x = detrend(onset, fps);
     let acf = autocorrelation(&x, max_lag(fps));
-    tempo_from_acf(&acf, fps)
+    let mut est = metrical_tempo(&acf, fps, f32::INFINITY);
+    if est.bpm > 0.0 {
+        let period = 60.0 * fps / est.bpm;
+        if 2.0 * est.bpm <= MAX_BPM * 1.03
+            && interp(&acf, 0.5 * period) >= DOUBLE_RATIO * interp(&acf, period)
+        {
+            est.bpm *= 2.0;
+        }
+    }
+    est
 }

@@ -104,10 +104,11 @@ pub fn track_beats(onset: &[f32], fps: f32, bpm: f32) -> Vec<f64> {
     }
 }
 
-/// Tempo estimate, a check of the neighbouring metrical levels (×2, ×½, ×3⁄2, ×2⁄3,
-/// ×4⁄3, ×3⁄4: the one whose tracked beats best match the onset peaks wins, with a mild
-/// prior), beat tracking, then the tempo refined as the least-squares slope of beat time
-/// against beat number (kept only when within 8 % of the level's tempo).
+/// Tempo estimate ([`estimate_tempo`]: the metrical comb, which already weighs the 3:2
+/// and 4:3 neighbours through the bar), an octave check (×2, ×½: the level whose
+/// tracked beats best match the onset peaks wins, with a mild prior), beat tracking,
+/// then the tempo refined as the least-squares slope of beat time against beat number
+/// (kept only when within 8 % of the level's tempo).
 pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
     let est = estimate_tempo(onset, fps);
     if est.bpm <= 0.0 {
@@ -116,11 +117,11 @@ pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
             beats_s: Vec::new(),
         };
     }
-    // Metrical-level check: track at the estimate and at its simple ratios, keep the
-    // tempo whose beats best explain the onset peaks (F-measure of beats against peaks).
+    // Octave check: track at the estimate, its double and its half, keep the tempo whose
+    // beats best explain the onset peaks (F-measure of beats against peaks).
     let peaks = onset_peaks(onset);
     let mut best: Option<(f32, f32, Vec<f64>)> = None;
-    for ratio in [1.0f32, 2.0, 0.5, 1.5, 2.0 / 3.0, 4.0 / 3.0, 0.75] {
+    for ratio in [1.0f32, 2.0, 0.5] {
         let bpm = est.bpm * ratio;
         // The range is a guide, not a wall: allow 3 % beyond it for the ratio checks.
         if !(MIN_BPM / 1.03..=MAX_BPM * 1.03).contains(&bpm) {

@@ -13,6 +13,9 @@ use std::sync::Arc;
 
 /// Power floor before the logarithm (−80 dBFS).
 const POWER_FLOOR: f32 = 1e-8;
+/// Upper edge of the bass band whose onset guides the beat phase (kick drums), in Hz:
+/// the mel bands centred below it (the lowest ten).
+const BASS_MAX_HZ: f64 = 240.0;
 /// Input samples resampled per step, bounding the scratch buffer for huge pushes.
 const PUSH_BLOCK: usize = 4096;
 
@@ -23,6 +26,10 @@ pub struct FeatureFrame {
     pub index: u64,
     /// The 35 values, in the layout of [`super::feature_names`].
     pub values: [f32; FEATURE_DIM],
+    /// Onset strength of the bass band (mel bands centred below 240 Hz), computed like
+    /// the full-band onset strength (column 0) over those bands only. Not a feature
+    /// column: the online beat tracker uses it to place the beat phase.
+    pub bass_onset: f32,
     /// The online beat tracker's state after this frame.
     pub beat: BeatState,
 }
@@ -55,6 +62,7 @@ pub struct FeatureExtractor {
     power_scale: f32,
     power: Vec<f32>,
     mel_bank: Vec<MelBand>,
+    bass_bands: usize,
     dct: Vec<f32>,
     chroma: ChromaMap,
     log_mel: Vec<f32>,
@@ -85,6 +93,7 @@ impl FeatureExtractor {
             power_scale: 4.0 / (wsum * wsum),
             power: vec![0.0; N_BINS],
             mel_bank: filters::mel_bank(),
+            bass_bands: filters::bands_below(BASS_MAX_HZ).max(1),
             dct: filters::dct_matrix(),
             chroma: filters::chroma_map(),
             log_mel: vec![0.0; N_MELS],
@@ -196,6 +205,7 @@ impl FeatureExtractor {
 
         // Log mel power and onset strength (spectral flux).
         let mut flux = 0.0f32;
+        let mut bass_flux = 0.0f32;
         for (m, band) in self.mel_bank.iter().enumerate() {
             let e: f32 = band
                 .weights
@@ -204,7 +214,11 @@ impl FeatureExtractor {
                 .map(|(w, p)| w * p)
                 .sum();
             let l = e.max(POWER_FLOOR).log10();
-            flux += (l - self.prev_log_mel[m]).max(0.0);
+            let rise = (l - self.prev_log_mel[m]).max(0.0);
+            flux += rise;
+            if m < self.bass_bands {
+                bass_flux += rise;
+            }
             self.log_mel[m] = l;
         }
         let onset = flux / N_MELS as f32;
@@ -237,11 +251,13 @@ impl FeatureExtractor {
         }
 
         values[COL_PEAK] = if self.peaks.push(onset) { 1.0 } else { 0.0 };
-        let beat = self.beats.push_frame(onset);
+        let bass_onset = bass_flux / self.bass_bands as f32;
+        let beat = self.beats.push_frame_bands(onset, bass_onset);
         values[COL_BEAT] = if beat.is_beat { 1.0 } else { 0.0 };
         let frame = FeatureFrame {
             index: self.frames,
             values,
+            bass_onset,
             beat,
         };
         self.frames += 1;

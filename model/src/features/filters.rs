@@ -73,6 +73,15 @@ pub fn mel_bank() -> Vec<MelBand> {
         .collect()
 }
 
+/// Number of mel bands of [`mel_bank`] whose centre frequency lies below `hz`.
+pub fn bands_below(hz: f64) -> usize {
+    let fmax = f64::from(INTERNAL_SAMPLE_RATE) / 2.0;
+    let (mmin, mmax) = (hz_to_mel(0.0), hz_to_mel(fmax));
+    (0..N_MELS)
+        .filter(|&m| mel_to_hz(mmin + (mmax - mmin) * (m + 1) as f64 / (N_MELS + 1) as f64) < hz)
+        .count()
+}
+
 /// `N_MFCC × N_MELS` row-major DCT-II matrix, orthonormal and divided by √N_MELS.
 pub fn dct_matrix() -> Vec<f32> {
     let n = N_MELS as f64;
