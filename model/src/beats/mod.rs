@@ -1,11 +1,14 @@
 //! Tempo and beats from the onset-strength envelope of the music features.
 //!
 //! - [`estimate_tempo`]: global tempo of a clip from the autocorrelation of its onset
-//!   envelope, scored as a comb over 60–200 BPM with a log-normal prior around 120 BPM
-//!   and a penalty for missing half-period pulses (which resolves octave errors).
+//!   envelope, scored over 60–200 BPM by a metrical comb — the geometric mean of the
+//!   autocorrelation at one beat, half a bar and a bar of 4/4, times a log-normal prior
+//!   around 120 BPM — with a double-tempo check for alternating accents.
 //! - [`track_beats`]: Ellis's (2007) dynamic-programming beat tracker for that tempo.
 //! - [`beat_track`]: both, with the tempo refined from the tracked beats.
-//! - [`OnlineBeatTracker`]: a causal tracker for live mode, updated every frame.
+//! - [`OnlineBeatTracker`]: a causal tracker for live mode, updated every frame: the
+//!   same comb on a 4 s autocorrelation, a 0.75 s one that detects tempo changes, and a
+//!   16-beat phase comb over the full-band and bass-band onsets.
 //!
 //! Time convention: the onset of frame `t` (covering audio up to `(t + 1) / fps`) is
 //! dated [`frame_time_s`]`(t)`: the end of the frame minus the measured
