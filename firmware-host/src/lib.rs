@@ -7,4 +7,7 @@ pub mod audio;
 pub mod bus;
 pub mod clock;
 pub mod output;
+pub mod preview;
+pub mod show;
 pub mod signals;
+pub mod status;

@@ -44,6 +44,11 @@ enum Command {
     Train(commands::train::Args),
     /// Evaluate a learned stage and print its metrics as JSON.
     Eval(commands::eval::Args),
+    /// Play a track and make the rig dance to it in sync (no arguments: the bundled
+    /// track, the embedded humanoid20 rig, the simulated bus).
+    Replay(commands::replay::Args),
+    /// Generate a dance for an audio file offline and write it as .npy, .bvh or .json.
+    Generate(commands::generate::Args),
 }
 
 fn init_tracing(verbose: u8) {
@@ -76,12 +81,15 @@ fn main() -> ExitCode {
         Command::Devices(args) => commands::devices::run(args),
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
+        Command::Replay(args) => commands::replay::run(args, cli.verbose),
+        Command::Generate(args) => commands::generate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("mathdance: error: {}", one_line(&err));
-            ExitCode::from(1)
+            let code = err.downcast_ref::<commands::Exit>().map_or(1, |e| e.code);
+            ExitCode::from(code)
         }
     }
 }

@@ -41,3 +41,5 @@ pub fn mathdance() -> Command {
     cmd.current_dir(repo_root());
     cmd
 }
+
+pub mod telemetry;

@@ -1,0 +1,133 @@
+//! Arguments shared by `replay` and `generate`: the rig (embedded default), the genre,
+//! and where output folders go.
+
+use anyhow::{bail, Context as _};
+use retarget::rig::Rig;
+use std::path::{Path, PathBuf};
+
+/// The bundled rig, embedded so `replay` works from any directory.
+const HUMANOID20_TOML: &str = include_str!("../../../configs/rigs/humanoid20.toml");
+const HUMANOID20_URDF: &str = include_str!("../../../configs/rigs/humanoid20.urdf");
+
+/// What the embedded rig is called in messages.
+pub const DEFAULT_RIG_NAME: &str = "configs/rigs/humanoid20.toml (embedded)";
+
+/// The embedded `configs/rigs/humanoid20.toml` (with its URDF).
+pub fn default_rig() -> anyhow::Result<Rig> {
+    let dir = tempfile::tempdir().context("embedded rig: creating a temporary folder")?;
+    let toml = dir.path().join("humanoid20.toml");
+    std::fs::write(&toml, HUMANOID20_TOML)
+        .and_then(|()| std::fs::write(dir.path().join("humanoid20.urdf"), HUMANOID20_URDF))
+        .context("embedded rig: writing it to a temporary folder")?;
+    let mut rig = Rig::load(&toml).context("embedded rig")?;
+    rig.source = PathBuf::from(DEFAULT_RIG_NAME);
+    Ok(rig)
+}
+
+/// `--rig` if given (a rig file), else the embedded humanoid20.
+pub fn rig_or_default(arg: Option<&str>) -> anyhow::Result<Rig> {
+    match arg {
+        Some(a) => super::rig_arg::load_rig(a),
+        None => default_rig(),
+    }
+}
+
+/// A genre by id (0..=15) or FineDance name (case-insensitive).
+pub fn parse_genre(text: &str) -> anyhow::Result<u8> {
+    if let Ok(id) = text.parse::<u8>() {
+        if model::dataset::genre_name(id).is_some() {
+            return Ok(id);
+        }
+        bail!("--genre {id}: ids are 0..=15");
+    }
+    if let Some(id) = model::dataset::genre_id(text) {
+        return Ok(id);
+    }
+    let lower = text.to_ascii_lowercase();
+    for id in 0..16u8 {
+        if let Some(name) = model::dataset::genre_name(id) {
+            if name.to_ascii_lowercase() == lower {
+                return Ok(id);
+            }
+        }
+    }
+    let names: Vec<&str> = (0..16u8).filter_map(model::dataset::genre_name).collect();
+    bail!(
+        "--genre `{text}`: unknown; use an id 0..=15 or one of {}",
+        names.join(", ")
+    )
+}
+
+/// A fresh folder `base/<prefix>-YYYYMMDD-HHMMSS` (UTC; `-2`, `-3`, … if taken).
+pub fn timestamped_dir(base: &Path, prefix: &str) -> anyhow::Result<PathBuf> {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let (y, mo, d) = civil_from_days((secs / 86_400) as i64);
+    let rem = secs % 86_400;
+    let stamp = format!(
+        "{y:04}{mo:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    );
+    for k in 1..1000 {
+        let name = if k == 1 {
+            format!("{prefix}-{stamp}")
+        } else {
+            format!("{prefix}-{stamp}-{k}")
+        };
+        let dir = base.join(name);
+        if !dir.exists() {
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+            return Ok(dir);
+        }
+    }
+    bail!("{}: too many output folders for one second", base.display())
+}
+
+/// Days since 1970-01-01 → (year, month, day), proleptic Gregorian (H. Hinnant).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(20_800), (2026, 12, 13));
+        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
+    }
+
+    #[test]
+    fn genres_by_id_and_name() {
+        assert_eq!(parse_genre("2").unwrap(), 2);
+        let name = model::dataset::genre_name(5).unwrap();
+        assert_eq!(parse_genre(&name.to_ascii_uppercase()).unwrap(), 5);
+        assert!(parse_genre("16").is_err());
+        assert!(parse_genre("polka-step")
+            .unwrap_err()
+            .to_string()
+            .contains("unknown"));
+    }
+
+    #[test]
+    fn the_embedded_rig_loads() {
+        let rig = default_rig().unwrap();
+        assert_eq!(rig.servos.len(), 20);
+        assert_eq!(rig.source, PathBuf::from(DEFAULT_RIG_NAME));
+    }
+}

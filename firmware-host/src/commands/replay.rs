@@ -1,0 +1,333 @@
+//! `mathdance replay [AUDIO]`: play a track and make the rig dance to it, in sync.
+//!
+//! The track is decoded, its features and beat grid computed; the dance is generated
+//! on a worker thread ahead of the playhead (the model's streaming generator, fed the
+//! whole track's features as fast as it can take them — replay knows the future), or
+//! taken from `--motion`. Frames are retargeted, limited and sent to the output loop,
+//! which runs on the playback clock (what the audience hears), or the system clock
+//! (`--no-audio`, or no output device), or simulated time (`--fast`). Whatever ends the
+//! show — the track's end, Ctrl-C, an error — the rig eases to rest and torque goes off.
+
+use super::model_arg::{parse_genre, rig_or_default, timestamped_dir};
+use super::{Exit, EXIT_FAULT, EXIT_INTERRUPTED};
+use anyhow::{bail, Context as _};
+use firmware_host::audio::Playback;
+use firmware_host::bus::{open_bus, BusSpec};
+use firmware_host::clock::{Clock, SimClock, SystemClock};
+use firmware_host::output::{EndReason, OutputConfig};
+use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
+use firmware_host::show::{self, clip_job, MotionWorker, ShowEnd, ShowParams, Track};
+use firmware_host::status::StatusLine;
+use retarget::{FPS, FRAME_DIMS};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Play a track and make the rig dance to it, in sync with what is heard.
+///
+/// With no arguments it runs the embedded defaults: the bundled track (a 30 s Hip-hop
+/// clip synthesised at run time by mathdance's own procedural music generator, seed 0 —
+/// no audio file is needed), the embedded configs/rigs/humanoid20.toml, and the
+/// in-process simulated bus. It writes telemetry.csv (the output loop's log: t_s, then
+/// cmd:<servo> and pos:<servo> per servo), preview.gif, beats.json and summary.json
+/// into a new folder out/replay-<UTC time>/ (or --out-dir) and prints its name.
+///
+/// Exit codes: 0 the track was danced to the end and the rig is at rest, torque off;
+/// 1 an error before or while starting (bad audio, rig, bus spec, model; nothing
+/// moved, or the rig was eased to rest); 2 bad command-line usage; 3 the show ended
+/// early (a servo or bus fault, a generation failure) — the rig was eased to rest where
+/// the bus allowed; 130 interrupted (Ctrl-C, SIGTERM): the rig eased to rest, torque off.
+#[derive(clap::Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Audio file (WAV, MP3, OGG Vorbis, FLAC). Default: the bundled track, synthesised
+    /// at run time (procedural Hip-hop, seed 0, 30 s).
+    pub audio: Option<PathBuf>,
+    /// Rig file (`.toml`). Default: the embedded configs/rigs/humanoid20.toml.
+    #[arg(long)]
+    pub rig: Option<String>,
+    /// Bus spec: sim[@BAUD][+FAULTS] (in-process simulated servos), dxl:PORT[@BAUD],
+    /// sim:PATH[@BAUD], maestro:PORT, ssc32:PORT.
+    #[arg(long, default_value = "sim")]
+    pub bus: String,
+    /// Model folder (tokenizer.toml, norm.json, tokenizer.safetensors, generator.toml,
+    /// generator.safetensors or .gguf). Default: the embedded edge model.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Dance this motion instead of generating one: a motion file (.npy, .npz, .bvh,
+    /// e.g. from `mathdance generate`), or `bundled` for the bundled track's own
+    /// procedural reference choreography.
+    #[arg(long)]
+    pub motion: Option<String>,
+    /// Genre to dance in: id 0..=15 or a FineDance genre name (default: let the model
+    /// choose from the music).
+    #[arg(long)]
+    pub genre: Option<String>,
+    /// Sampling seed of the generator (same seed, same track → same dance).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Play no sound; time comes from the system clock.
+    #[arg(long)]
+    pub no_audio: bool,
+    /// Audio output device (id or name from `mathdance devices`; default output).
+    #[arg(long)]
+    pub device: Option<String>,
+    /// Simulated time, as fast as the machine allows (only with --bus sim; no sound).
+    #[arg(long)]
+    pub fast: bool,
+    /// Play only the first S seconds of the track.
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Output loop rate, Hz (1..=200).
+    #[arg(long, default_value_t = 50.0)]
+    pub rate: f64,
+    /// Telemetry CSV (default: <out-dir>/telemetry.csv).
+    #[arg(long, value_name = "FILE.csv")]
+    pub log: Option<PathBuf>,
+    /// Preview GIF (default: <out-dir>/preview.gif).
+    #[arg(long, value_name = "FILE.gif")]
+    pub preview: Option<PathBuf>,
+    /// Write no preview GIF.
+    #[arg(long, conflicts_with = "preview")]
+    pub no_preview: bool,
+    /// Folder for the outputs (default: out/replay-<UTC time>/).
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+}
+
+/// Frames buffered before the rig starts (the generator's head start).
+const PREFETCH_FRAMES: usize = 60;
+/// Chunks the generator may run ahead of the feeder (8-frame chunks: ≈ 34 s).
+const AHEAD_CHUNKS: usize = 128;
+
+/// Runs `replay`. `verbose` > 0 hides the status line (tracing logs use the terminal).
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
+    let t_start = Instant::now();
+    // Everything that can be wrong with the input is checked before the bus is touched.
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration {d}: must be a positive number of seconds");
+        }
+    }
+    let spec = BusSpec::parse(&args.bus)?;
+    if args.fast && !matches!(spec, BusSpec::Sim { .. }) {
+        bail!("--fast (simulated time) only works with --bus sim, not `{spec}`");
+    }
+    let rig = rig_or_default(args.rig.as_deref())?;
+    rig.check_retargetable()
+        .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
+    let genre = args.genre.as_deref().map(parse_genre).transpose()?;
+    let track = match &args.audio {
+        Some(path) => Track::load(path, args.duration)?,
+        None => Track::bundled(args.duration)?,
+    };
+    let (job_name, worker) = motion_worker(&args, &track, genre)?;
+    let out_dir = match &args.out_dir {
+        Some(d) => {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("{}: cannot create the output folder", d.display()))?;
+            d.clone()
+        }
+        None => timestamped_dir(Path::new("out"), "replay")?,
+    };
+    let log_path = args
+        .log
+        .clone()
+        .unwrap_or_else(|| out_dir.join("telemetry.csv"));
+    let preview_path = (!args.no_preview).then(|| {
+        args.preview
+            .clone()
+            .unwrap_or_else(|| out_dir.join("preview.gif"))
+    });
+    let stop = firmware_host::signals::stop_flag()?;
+    let mut worker = worker;
+    worker
+        .prefetch(PREFETCH_FRAMES, Duration::from_secs(300))
+        .map_err(|e| anyhow::anyhow!("{job_name}: {e}"))?;
+
+    // Clocks: simulated for --fast; otherwise the sim servos run on wall time and the
+    // show follows the playback clock when there is sound.
+    let sim_clock = args.fast.then(SimClock::new);
+    let bus_clock: Arc<dyn Clock> = match &sim_clock {
+        Some(c) => Arc::new(c.clone()),
+        None => Arc::new(SystemClock::new()),
+    };
+    let bus =
+        open_bus(&spec, &rig, bus_clock.clone()).with_context(|| format!("opening {spec}"))?;
+    let mut playback = None;
+    let clock: Arc<dyn Clock> = if args.fast {
+        bus_clock
+    } else if args.no_audio {
+        Arc::new(SystemClock::new())
+    } else {
+        match Playback::start(&track.audio, args.device.as_deref()) {
+            Ok(p) => {
+                let c = Arc::new(p.clock());
+                playback = Some(p);
+                c
+            }
+            Err(e) => {
+                tracing::warn!("no audio output ({e}); dancing silently on the system clock");
+                Arc::new(SystemClock::new())
+            }
+        }
+    };
+    let output = OutputConfig {
+        rate_hz: args.rate,
+        stop_flag: Some(stop),
+        log_path: Some(log_path.clone()),
+        ..OutputConfig::default()
+    };
+    let status = StatusLine::new(
+        track.duration_s(),
+        track.tempo_bpm,
+        track.beats_s.clone(),
+        verbose > 0,
+    );
+    let show_started_after = t_start.elapsed();
+    let outcome = show::run(
+        ShowParams {
+            rig: rig.clone(),
+            bus,
+            clock,
+            output,
+            worker,
+            keep_every: if preview_path.is_some() {
+                PREVIEW_STRIDE
+            } else {
+                0
+            },
+        },
+        &mut |p| status.update(p),
+    )
+    .context("the show could not start")?;
+    status.finish();
+    drop(playback);
+    eprint!("{}", outcome.report);
+
+    // Outputs, whatever the ending (they help to see what happened).
+    let beats_path = out_dir.join("beats.json");
+    std::fs::write(&beats_path, track.beats_json().to_string())
+        .with_context(|| format!("{}: cannot write", beats_path.display()))?;
+    let mut written = vec![file_name(&log_path), file_name(&beats_path)];
+    if let Some(path) = &preview_path {
+        let input = PreviewInput {
+            motion: &outcome.kept.motion,
+            stride: PREVIEW_STRIDE,
+            rig: Some((&rig, &outcome.kept.angles)),
+            beats_s: &track.beats_s,
+        };
+        if outcome.kept.motion.len() >= FRAME_DIMS {
+            let n = write_gif(path, &input)?;
+            tracing::info!(frames = n, path = %path.display(), "preview written");
+            written.push(file_name(path));
+        }
+    }
+    let summary_path = out_dir.join("summary.json");
+    let r = &outcome.report;
+    let summary = serde_json::json!({
+        "track": track.name,
+        "duration_s": track.duration_s(),
+        "tempo_bpm": track.tempo_bpm,
+        "rig": rig.source.display().to_string(),
+        "bus": spec.to_string(),
+        "motion": job_name,
+        "fast": args.fast,
+        "end": format!("{:?}", outcome.end),
+        "loop_end": r.end.to_string(),
+        "frames_sent": outcome.frames_sent,
+        "first_target_ms": outcome.first_target_after.map(|d| d.as_secs_f64() * 1e3),
+        "start_to_first_target_ms": outcome
+            .first_target_after
+            .map(|d| (show_started_after + d).as_secs_f64() * 1e3),
+        "ticks": r.ticks,
+        "frames_late": r.frames_late,
+        "frames_rejected": r.frames_rejected,
+        "watchdog_trips": r.watchdog_trips,
+        "bus_errors": r.bus_errors,
+        "faults": r.faults.len(),
+        "torque_off": r.torque_off,
+        "period_error_p99_ms": r.timing.period_error.quantile(0.99).map(|s| s * 1e3),
+    });
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("{}: cannot write", summary_path.display()))?;
+    written.push(file_name(&summary_path));
+    println!(
+        "replay: wrote {} in {}",
+        written.join(", "),
+        out_dir.display()
+    );
+
+    match outcome.end {
+        ShowEnd::Finished if matches!(r.end, EndReason::StreamEnded) => Ok(()),
+        ShowEnd::Finished | ShowEnd::LoopEnded => Err(Exit::new(
+            EXIT_FAULT,
+            format!("the show ended early: {}; the rig was eased to rest", r.end),
+        )
+        .into()),
+        ShowEnd::Interrupted => Err(Exit::new(
+            EXIT_INTERRUPTED,
+            format!(
+                "interrupted: the rig eased to rest, torque {}",
+                if r.torque_off { "off" } else { "state unknown" }
+            ),
+        )
+        .into()),
+        ShowEnd::GenerationFailed => Err(Exit::new(
+            EXIT_FAULT,
+            format!(
+                "{job_name} failed: {}; the rig was eased to rest",
+                outcome
+                    .generation_error
+                    .map(|e| e.0)
+                    .unwrap_or_else(|| "unknown error".into())
+            ),
+        )
+        .into()),
+    }
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+/// The motion for the show, on its worker thread, and what it is called.
+fn motion_worker(
+    args: &Args,
+    track: &Track,
+    genre: Option<u8>,
+) -> anyhow::Result<(String, MotionWorker)> {
+    let frames = track.frames();
+    match args.motion.as_deref() {
+        Some("bundled") => {
+            let Some(m) = &track.reference_motion else {
+                bail!("--motion bundled: only the bundled track has a reference dance (give no AUDIO)");
+            };
+            let data = m.data()[..m.num_frames().min(frames) * FRAME_DIMS].to_vec();
+            let w = MotionWorker::spawn("mathdance-motion", AHEAD_CHUNKS, clip_job(data, 8))?;
+            Ok(("the bundled reference dance".into(), w))
+        }
+        Some(path) => {
+            let path = Path::new(path);
+            let mut m = retarget::load_motion(path).context("--motion")?;
+            if (m.fps() - FPS).abs() > 1e-3 {
+                m = m.resample(FPS);
+            }
+            if m.num_frames() == 0 {
+                bail!("{}: the motion has no frames", path.display());
+            }
+            let data = m.data()[..m.num_frames().min(frames) * FRAME_DIMS].to_vec();
+            let w = MotionWorker::spawn("mathdance-motion", AHEAD_CHUNKS, clip_job(data, 8))?;
+            Ok((path.display().to_string(), w))
+        }
+        None => super::generate::model_worker(
+            args.model.as_deref(),
+            track,
+            genre,
+            args.seed,
+            AHEAD_CHUNKS,
+        ),
+    }
+}
