@@ -43,3 +43,49 @@ pub fn mathdance() -> Command {
 }
 
 pub mod telemetry;
+
+/// Writes a steady-tempo drum track (120 BPM, `seconds` long, 22.05 kHz WAV) into `dir`.
+pub fn write_test_track(dir: &std::path::Path, seconds: f64) -> PathBuf {
+    let (audio, _beats) = model::audio::synth::drum_track(120.0, seconds, 22_050, 0.25);
+    let path = dir.join("drums.wav");
+    model::synth::music::wav::write_wav(&path, &audio.samples, audio.sample_rate)
+        .expect("write test track");
+    path
+}
+
+/// Number of image frames in a GIF file (walks its blocks; panics on a malformed file).
+pub fn gif_frame_count(b: &[u8]) -> usize {
+    fn skip_sub_blocks(b: &[u8], mut i: usize) -> usize {
+        loop {
+            let n = b[i] as usize;
+            i += 1;
+            if n == 0 {
+                return i;
+            }
+            i += n;
+        }
+    }
+    assert_eq!(&b[..3], b"GIF", "not a GIF");
+    let mut i = 13;
+    let flags = b[10];
+    if flags & 0x80 != 0 {
+        i += 3 * (1 << ((flags & 7) + 1));
+    }
+    let mut frames = 0;
+    loop {
+        match b[i] {
+            0x3B => return frames,
+            0x21 => i = skip_sub_blocks(b, i + 2),
+            0x2C => {
+                frames += 1;
+                let f = b[i + 9];
+                i += 10;
+                if f & 0x80 != 0 {
+                    i += 3 * (1 << ((f & 7) + 1));
+                }
+                i = skip_sub_blocks(b, i + 1); // after the LZW minimum code size
+            }
+            x => panic!("bad GIF block 0x{x:02x} at {i}"),
+        }
+    }
+}

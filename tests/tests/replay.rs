@@ -127,7 +127,7 @@ fn replay_fast_of_the_bundled_dance_is_safe_and_writes_its_outputs() {
     assert_eq!(s["frames_sent"], 360);
     // Preview: 10 fps, one frame per 3 motion frames.
     let gif = std::fs::read(dir.path().join("preview.gif")).expect("preview.gif");
-    assert_eq!(gif_frames::count(&gif), 120);
+    assert_eq!(mathdance_e2e::gif_frame_count(&gif), 120);
 }
 
 /// The latency compensation, checked with a motion whose accents are on the beats (the
@@ -256,50 +256,5 @@ fn bad_input_is_one_line_and_a_non_zero_exit() {
         assert_eq!(lines.len(), 1, "{args:?}: not one line: {err}");
         assert!(lines[0].starts_with("mathdance: error: "), "{err}");
         assert!(lines[0].contains(needle), "{args:?}: {err} lacks {needle}");
-    }
-}
-
-/// Counting GIF frames without a GIF dependency in this crate: walk the blocks.
-mod gif_frames {
-    /// Number of image descriptors in a GIF file.
-    pub fn count(b: &[u8]) -> usize {
-        assert_eq!(&b[..3], b"GIF", "not a GIF");
-        let mut i = 13;
-        let flags = b[10];
-        if flags & 0x80 != 0 {
-            i += 3 * (1 << ((flags & 7) + 1));
-        }
-        let mut frames = 0;
-        loop {
-            match b[i] {
-                0x3B => return frames,
-                0x21 => {
-                    i += 2;
-                    i = skip_sub_blocks(b, i);
-                }
-                0x2C => {
-                    frames += 1;
-                    let f = b[i + 9];
-                    i += 10;
-                    if f & 0x80 != 0 {
-                        i += 3 * (1 << ((f & 7) + 1));
-                    }
-                    i += 1; // LZW minimum code size
-                    i = skip_sub_blocks(b, i);
-                }
-                x => panic!("bad GIF block 0x{x:02x} at {i}"),
-            }
-        }
-    }
-
-    fn skip_sub_blocks(b: &[u8], mut i: usize) -> usize {
-        loop {
-            let n = b[i] as usize;
-            i += 1;
-            if n == 0 {
-                return i;
-            }
-            i += n;
-        }
     }
 }
