@@ -46,6 +46,11 @@ enum Command {
     Eval(commands::eval::Args),
     /// Quantize a model folder's generator weights to GGUF (q8_0 or q4k).
     Quantize(commands::quantize::Args),
+    /// Play a track and make the rig dance to it in sync (no arguments: the bundled
+    /// track, the embedded humanoid20 rig, the simulated bus).
+    Replay(commands::replay::Args),
+    /// Generate a dance for an audio file offline and write it as .npy, .bvh or .json.
+    Generate(commands::generate::Args),
 }
 
 fn init_tracing(verbose: u8) {
@@ -79,12 +84,15 @@ fn main() -> ExitCode {
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
         Command::Quantize(args) => commands::quantize::run(args),
+        Command::Replay(args) => commands::replay::run(args, cli.verbose),
+        Command::Generate(args) => commands::generate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("mathdance: error: {}", one_line(&err));
-            ExitCode::from(1)
+            let code = err.downcast_ref::<commands::Exit>().map_or(1, |e| e.code);
+            ExitCode::from(code)
         }
     }
 }
