@@ -67,6 +67,8 @@ pub fn registry_file(krate: &str, rel: &str) -> Option<PathBuf> {
         .collect();
     found.sort();
     found.pop()
+}
+
 pub mod telemetry;
 
 /// Writes a steady-tempo drum track (120 BPM, `seconds` long, 22.05 kHz WAV) into `dir`.
