@@ -25,3 +25,4 @@ pub mod synth;
 pub mod tokenizer;
 pub mod train;
 pub mod vq;
+pub mod weights;

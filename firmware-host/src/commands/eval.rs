@@ -8,9 +8,6 @@ use model::tokenizer::Tokenizer;
 
 use super::train::MotionSource;
 
-/// The default tokenizer directory, relative to the working directory.
-pub const DEFAULT_TOKENIZER_DIR: &str = "model/weights/edge";
-
 /// Evaluate one stage of the model.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -28,7 +25,7 @@ pub enum Stage {
 /// Options of `eval tokenizer`.
 #[derive(clap::Args, Debug)]
 pub struct TokenizerArgs {
-    /// Tokenizer directory (default: model/weights/edge).
+    /// Tokenizer directory (default: the edge tokenizer embedded in the binary).
     #[arg(long)]
     pub model: Option<PathBuf>,
     #[command(flatten)]
@@ -46,16 +43,10 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
-    let dir = a
-        .model
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_TOKENIZER_DIR));
-    if a.model.is_none() && !dir.exists() {
-        bail!(
-            "no tokenizer at {DEFAULT_TOKENIZER_DIR} (the default weights are not shipped yet); pass --model DIR"
-        );
-    }
-    let tok = Tokenizer::load(&dir)?;
+    let tok = match &a.model {
+        Some(dir) => Tokenizer::load(dir)?,
+        None => model::weights::edge_tokenizer()?,
+    };
     let split = a.source.load_split()?;
     let clips = if a.all || a.source.motion.is_some() {
         split.all()
