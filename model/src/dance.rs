@@ -72,6 +72,9 @@ pub enum DanceError {
         /// The cause.
         source: GeneratorError,
     },
+    /// The generator rejected a request at run time (e.g. a genre out of range).
+    #[error("generation failed: {0}")]
+    Run(GeneratorError),
     /// The tokenizer and the generator do not fit together.
     #[error("{}: {message}", path.display())]
     Mismatch {
@@ -361,10 +364,7 @@ impl DanceModel {
     }
 
     fn gen_err(&self, source: GeneratorError) -> DanceError {
-        DanceError::Generator {
-            path: PathBuf::from("<generator>"),
-            source,
-        }
+        DanceError::Run(source)
     }
 
     /// Full-lookahead generation: `features` is T × [`Self::feature_dim`] at 30 fps
@@ -767,5 +767,34 @@ pub(crate) mod tests {
         let gen = Generator::new(&g2, vb).unwrap();
         let e = DanceModel::from_parts(tm.tokenizer().clone(), gen, Path::new("m")).unwrap_err();
         assert!(matches!(e, DanceError::Mismatch { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_quantized_model_folder_loads_and_generates() {
+        let (t, mut g) = tiny_configs();
+        g.d_model = 32; // widths that are multiples of q8_0's 32-blocks
+        g.d_ffn = 64;
+        let dir = tempfile::tempdir().unwrap();
+        DanceModel::write_random(dir.path(), &t, &g, 6).unwrap();
+        let st = std::fs::read(dir.path().join(GENERATOR_WEIGHTS_FILE)).unwrap();
+        let (gguf, _) = crate::quantize::quantize_safetensors(
+            &st,
+            &g.to_toml_string(),
+            crate::quantize::QuantDType::Q8_0,
+            dir.path(),
+        )
+        .unwrap();
+        let f32m = DanceModel::load(dir.path()).unwrap();
+        std::fs::write(dir.path().join(GENERATOR_GGUF_FILE), &gguf).unwrap();
+        let qm = DanceModel::load(dir.path()).unwrap(); // generator.gguf is preferred
+        assert_eq!(f32m.generator().quantized_layers(), 0);
+        assert!(qm.generator().quantized_layers() > 10);
+        let f = features(64, 35);
+        let m = qm.generate(&f, 64, &GenerateOptions::default()).unwrap();
+        assert_eq!(m.num_frames(), 64);
+        assert!(m.data().iter().all(|v| v.is_finite()));
+        std::fs::write(dir.path().join(GENERATOR_GGUF_FILE), b"GGUF junk").unwrap();
+        let e = DanceModel::load(dir.path()).unwrap_err();
+        assert!(e.to_string().contains(GENERATOR_GGUF_FILE), "{e}");
     }
 }

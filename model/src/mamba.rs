@@ -220,15 +220,24 @@ impl MambaBlock {
         let x = candle_nn::ops::silu(&acc.broadcast_add(&self.conv_bias)?)?;
         let (delta, bm, cm) = self.ssm_params(&x)?;
         let a = self.a_log.exp()?.neg()?; // di × n
-        let da = delta.unsqueeze(3)?.broadcast_mul(&a)?.exp()?; // B L di n
-        let dbx = (&delta * &x)?
-            .unsqueeze(3)?
-            .broadcast_mul(&bm.unsqueeze(2)?)?; // B L di n
+                                          // Per-step slices of the B × L × (di | n) tensors, never of a B × L × di × n one:
+                                          // the backward of a slice is a zero-padded copy of the whole sliced tensor, so
+                                          // slicing the 4-D tensors cost L full-size copies per layer (most of a training
+                                          // step's time).
+        let dx = (&delta * &x)?; // B L di
         let mut h = Tensor::zeros((b, di, n), xs.dtype(), xs.device())?;
         let mut ys = Vec::with_capacity(l);
         for t in 0..l {
-            h = ((da.i((.., t))? * &h)? + dbx.i((.., t))?)?;
-            let ct = cm.i((.., t))?.unsqueeze(1)?; // B 1 n
+            let dt = delta.narrow(1, t, 1)?.squeeze(1)?.unsqueeze(2)?; // B di 1
+            let da = dt.broadcast_mul(&a)?.exp()?; // B di n
+            let bt = bm.narrow(1, t, 1)?; // B 1 n
+            let dbx = dx
+                .narrow(1, t, 1)?
+                .squeeze(1)?
+                .unsqueeze(2)?
+                .broadcast_mul(&bt)?; // B di n
+            h = ((da * &h)? + dbx)?;
+            let ct = cm.narrow(1, t, 1)?; // B 1 n
             ys.push(h.broadcast_mul(&ct)?.sum(2)?); // B di
         }
         let y = Tensor::stack(&ys, 1)?; // B L di

@@ -18,6 +18,11 @@ pub struct Args {
     /// Output GGUF file (name it generator.gguf inside a model folder to have it loaded).
     #[arg(short = 'o', long = "out")]
     pub out: PathBuf,
+    /// Report the top-1 token agreement of the quantized generator with the f32 one on
+    /// this dataset's held-out (validation + test) clips, teacher-forced. Music features
+    /// are read from (or cached in) MODEL/cache.
+    #[arg(long)]
+    pub agreement_data: Option<PathBuf>,
 }
 
 /// The formats on offer.
@@ -47,6 +52,9 @@ pub fn run(a: Args) -> Result<()> {
     };
     let (bytes, report) = quantize_safetensors(&weights, &config, dtype, &wpath)?;
     std::fs::write(&a.out, &bytes).with_context(|| format!("cannot write {}", a.out.display()))?;
+    if let Some(data) = &a.agreement_data {
+        agreement(&a, data, &weights, &bytes)?;
+    }
     eprintln!(
         "{}: {} tensors quantized, {} kept f32; {:.2} MB f32 -> {:.2} MB",
         a.out.display(),
@@ -55,5 +63,38 @@ pub fn run(a: Args) -> Result<()> {
         report.f32_bytes as f64 / 1e6,
         report.out_bytes as f64 / 1e6
     );
+    Ok(())
+}
+
+fn agreement(a: &Args, data: &std::path::Path, f32_bytes: &[u8], gguf: &[u8]) -> Result<()> {
+    use model::dataset::{Dataset, DatasetOptions, Split};
+    use model::generator::Generator;
+    use model::train::generator::{prepare_clips, CACHE_DIR};
+    let dm = model::dance::DanceModel::load(&a.model)?;
+    let cfg = dm.generator().config().clone();
+    let dev = candle_core::Device::Cpu;
+    let f32g = Generator::from_safetensors_bytes(
+        &cfg,
+        f32_bytes.to_vec(),
+        &a.model.join(GENERATOR_WEIGHTS_FILE),
+        &dev,
+    )?;
+    let qg = Generator::from_gguf_bytes(&cfg, gguf, &a.out, &dev)?;
+    let ds = Dataset::open(data, &DatasetOptions::default()).context("cannot open the dataset")?;
+    let mut clips: Vec<_> = ds.clips(Split::Val).to_vec();
+    clips.extend(ds.clips(Split::Test).iter().cloned());
+    let cache = a.model.join(CACHE_DIR);
+    let (prepared, _) = prepare_clips(&clips, dm.tokenizer(), &cfg, Some(&cache), &mut |_, _| {})?;
+    match model::quantize::top1_agreement(&f32g, &qg, &prepared, cfg.train.seq_tokens, 256)? {
+        Some(p) => println!(
+            "{{\"top1_agreement\": {p:.4}, \"held_out_clips\": {}}}",
+            prepared.len()
+        ),
+        None => anyhow::bail!(
+            "{}: no held-out clip long enough for a {}-token sequence",
+            data.display(),
+            cfg.train.seq_tokens + 1
+        ),
+    }
     Ok(())
 }
