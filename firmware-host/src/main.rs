@@ -49,6 +49,8 @@ enum Command {
     Replay(commands::replay::Args),
     /// Generate a dance for an audio file offline and write it as .npy, .bvh or .json.
     Generate(commands::generate::Args),
+    /// Quantize a model folder's generator weights to GGUF (q8_0 or q4k).
+    Quantize(commands::quantize::Args),
 }
 
 fn init_tracing(verbose: u8) {
@@ -83,6 +85,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => commands::eval::run(args),
         Command::Replay(args) => commands::replay::run(args, cli.verbose),
         Command::Generate(args) => commands::generate::run(args),
+        Command::Quantize(args) => commands::quantize::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

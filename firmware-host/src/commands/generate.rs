@@ -15,7 +15,10 @@
 use super::model_arg::{parse_genre, rig_or_default};
 use anyhow::{bail, Context as _};
 use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
-use firmware_host::show::{MotionWorker, Track};
+use firmware_host::show::{Emitter, JobError, MotionWorker, Track};
+use model::dance::{DanceModel, GenerateOptions};
+use model::features::FEATURE_DIM;
+use model::tokenizer::FRAMES_PER_TOKEN;
 use retarget::mapping::Retargeter;
 use retarget::{Joint, Motion, Skeleton, FPS, FRAME_DIMS};
 use std::path::{Path, PathBuf};
@@ -196,28 +199,103 @@ fn write_motion(path: &Path, format: Format, m: &Motion) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The model `--model DIR` names, or the default one.
+///
+/// This is the one place the default model is chosen: when the embedded weights exist,
+/// the `None` arm becomes `None => Ok(DanceModel::default_edge()?),`.
+pub fn load_model(dir: Option<&Path>) -> anyhow::Result<DanceModel> {
+    let model = match dir {
+        Some(d) => DanceModel::load(d).with_context(|| format!("model {}", d.display()))?,
+        None => bail!(
+            "no model: this build embeds no default weights yet; pass --model DIR (a model \
+             folder from `mathdance train`), or dance a file with --motion"
+        ),
+    };
+    if model.feature_dim() != FEATURE_DIM {
+        bail!(
+            "model expects {}-wide music features; mathdance computes {FEATURE_DIM}",
+            model.feature_dim()
+        );
+    }
+    Ok(model)
+}
+
+fn options(genre: Option<u8>, seed: u64) -> GenerateOptions {
+    GenerateOptions {
+        genre,
+        seed,
+        ..GenerateOptions::default()
+    }
+}
+
 /// Full-lookahead generation of `frames` frames for `track`.
 fn generate_motion(
     model_dir: Option<&Path>,
-    _track: &Track,
-    _frames: usize,
-    _genre: Option<u8>,
-    _seed: u64,
+    track: &Track,
+    frames: usize,
+    genre: Option<u8>,
+    seed: u64,
 ) -> anyhow::Result<Motion> {
-    let _ = model_dir;
-    bail!("dance generation needs model::dance (branch gen2), which this build does not have yet")
+    let model = load_model(model_dir)?;
+    let motion = model
+        .generate(&track.features_flat(), frames, &options(genre, seed))
+        .context("generating the dance")?;
+    Ok(motion)
 }
 
-/// The model's streaming generator on a worker thread, fed the whole track.
+/// The model's streaming generator on a worker thread, fed the whole track's features
+/// one token (8 frames) at a time as fast as it takes them, so it runs ahead of the
+/// playhead. The model is loaded on the worker (a load error arrives through
+/// [`MotionWorker::prefetch`], before the bus is opened).
 pub fn model_worker(
     model_dir: Option<&Path>,
-    _track: &Track,
-    _genre: Option<u8>,
-    _seed: u64,
-    _ahead_chunks: usize,
+    track: &Track,
+    genre: Option<u8>,
+    seed: u64,
+    ahead_chunks: usize,
 ) -> anyhow::Result<(String, MotionWorker)> {
-    let _ = model_dir;
-    bail!("dance generation needs model::dance (branch gen2), which this build does not have yet; use --motion")
+    let name = match model_dir {
+        Some(d) => format!("model {}", d.display()),
+        None => "the default model".to_string(),
+    };
+    let dir: Option<PathBuf> = model_dir.map(Path::to_path_buf);
+    let features = track.features_flat();
+    let frames = track.frames();
+    let opts = options(genre, seed);
+    let job = move |em: &mut Emitter| -> Result<(), JobError> {
+        let model = load_model(dir.as_deref()).map_err(|e| JobError(one_line(&e)))?;
+        let fail = |e: model::dance::DanceError| JobError(format!("generating: {e}"));
+        let mut stream = model.stream(&opts).map_err(fail)?;
+        let chunk = FRAMES_PER_TOKEN * FEATURE_DIM;
+        let mut left = frames;
+        let mut send = |em: &mut Emitter, mut out: Vec<f32>| -> Result<(), JobError> {
+            let n = (out.len() / FRAME_DIMS).min(left);
+            out.truncate(n * FRAME_DIMS);
+            left -= n;
+            Ok(em.emit(out)?)
+        };
+        for c in features.chunks(chunk) {
+            let mut buf = c.to_vec();
+            // Pad the last chunk by repeating the last feature frame.
+            while buf.len() < chunk {
+                let last = buf[buf.len() - FEATURE_DIM..].to_vec();
+                buf.extend_from_slice(&last);
+            }
+            let out = stream.push(&buf).map_err(fail)?;
+            send(em, out)?;
+        }
+        let out = stream.flush().map_err(fail)?;
+        send(em, out)
+    };
+    let worker = MotionWorker::spawn("mathdance-generator", ahead_chunks, job)?;
+    Ok((name, worker))
+}
+
+fn one_line(e: &anyhow::Error) -> String {
+    e.chain()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(": ")
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ pub mod generate;
 mod model_arg;
 pub mod pose;
 pub mod replay;
+pub mod quantize;
 pub mod retarget;
 pub mod rig;
 mod rig_arg;
