@@ -38,7 +38,10 @@ fn generate_writes_npy_bvh_json_preview_and_angles() {
     assert!(out.status.success(), "generate failed: {}", stderr(&out));
     let m = retarget::bvh::read_bvh(&bvh).expect("BVH parses back");
     assert_eq!(m.num_frames(), frames);
-    assert_eq!(mathdance_e2e::gif_frame_count(&std::fs::read(&gif).expect("gif")), 34);
+    assert_eq!(
+        mathdance_e2e::gif_frame_count(&std::fs::read(&gif).expect("gif")),
+        34
+    );
     let rig = Rig::load(&rig_path).expect("rig");
     let text = std::fs::read_to_string(&csv).expect("angles CSV");
     let rows: Vec<Vec<f32>> = text
@@ -49,7 +52,11 @@ fn generate_writes_npy_bvh_json_preview_and_angles() {
     assert_eq!(rows.len(), frames);
     for r in &rows {
         for (a, s) in r[1..].iter().zip(&rig.servos) {
-            assert!(*a >= s.min_deg - 1e-3 && *a <= s.max_deg + 1e-3, "{} = {a}", s.name);
+            assert!(
+                *a >= s.min_deg - 1e-3 && *a <= s.max_deg + 1e-3,
+                "{} = {a}",
+                s.name
+            );
         }
     }
 
@@ -64,14 +71,23 @@ fn generate_writes_npy_bvh_json_preview_and_angles() {
             .arg(&model)
             .output()
             .expect("run mathdance");
-        assert!(out.status.success(), "generate .{ext} failed: {}", stderr(&out));
+        assert!(
+            out.status.success(),
+            "generate .{ext} failed: {}",
+            stderr(&out)
+        );
         if ext == "npy" {
             let m = retarget::read_npy(&path).expect("npy");
             assert_eq!(m.num_frames(), 40);
             // Same seed, same music → the same first frames as the BVH run's.
             let b = retarget::bvh::read_bvh(&bvh).expect("bvh");
             let (p, q) = (m.pose(0), b.pose(0));
-            assert!((p.root - q.root).length() < 1e-3, "{:?} vs {:?}", p.root, q.root);
+            assert!(
+                (p.root - q.root).length() < 1e-3,
+                "{:?} vs {:?}",
+                p.root,
+                q.root
+            );
         } else {
             let v: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(&path).expect("json")).expect("JSON");
@@ -79,7 +95,9 @@ fn generate_writes_npy_bvh_json_preview_and_angles() {
             assert_eq!(v["names"].as_array().expect("names").len(), 147);
             let f = v["frames"].as_array().expect("frames");
             assert_eq!(f.len(), 40);
-            assert!(f.iter().all(|r| r.as_array().is_some_and(|r| r.len() == 147)));
+            assert!(f
+                .iter()
+                .all(|r| r.as_array().is_some_and(|r| r.len() == 147)));
         }
     }
 }
@@ -91,8 +109,19 @@ fn generate_refuses_bad_requests_in_one_line() {
     let track = write_test_track(dir.path(), 2.0);
     let cases: Vec<(Vec<String>, &str)> = vec![
         (vec!["-o".into(), "x.txt".into()], ".npy, .bvh or .json"),
-        (vec!["-o".into(), "x.npy".into(), "--frames".into(), "1000".into()], "--frames 1000"),
-        (vec!["-o".into(), "x.npy".into(), "--genre".into(), "99".into()], "--genre 99"),
+        (
+            vec![
+                "-o".into(),
+                "x.npy".into(),
+                "--frames".into(),
+                "1000".into(),
+            ],
+            "--frames 1000",
+        ),
+        (
+            vec!["-o".into(), "x.npy".into(), "--genre".into(), "99".into()],
+            "--genre 99",
+        ),
     ];
     for (args, needle) in cases {
         let out = mathdance()
