@@ -44,13 +44,13 @@ enum Command {
     Train(commands::train::Args),
     /// Evaluate a learned stage and print its metrics as JSON.
     Eval(commands::eval::Args),
-    /// Quantize a model folder's generator weights to GGUF (q8_0 or q4k).
-    Quantize(commands::quantize::Args),
     /// Play a track and make the rig dance to it in sync (no arguments: the bundled
     /// track, the embedded humanoid20 rig, the simulated bus).
     Replay(commands::replay::Args),
     /// Generate a dance for an audio file offline and write it as .npy, .bvh or .json.
     Generate(commands::generate::Args),
+    /// Quantize a model folder's generator weights to GGUF (q8_0 or q4k).
+    Quantize(commands::quantize::Args),
 }
 
 fn init_tracing(verbose: u8) {
@@ -83,9 +83,9 @@ fn main() -> ExitCode {
         Command::Devices(args) => commands::devices::run(args),
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
-        Command::Quantize(args) => commands::quantize::run(args),
         Command::Replay(args) => commands::replay::run(args, cli.verbose),
         Command::Generate(args) => commands::generate::run(args),
+        Command::Quantize(args) => commands::quantize::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -116,3 +116,15 @@ pub fn gif_frame_count(b: &[u8]) -> usize {
         }
     }
 }
+
+/// Writes a random-init model folder (the edge configs, seed 1) into `dir/model` and
+/// returns its path: valid SMPL output, not a dance; for pipeline tests.
+pub fn random_model(dir: &std::path::Path) -> PathBuf {
+    let cfg = repo_root().join("configs/model/edge.toml");
+    let tok = model::tokenizer::TokenizerConfig::load(&cfg).expect("tokenizer config");
+    let gen = model::generator::GeneratorConfig::load(&cfg).expect("generator config");
+    let path = dir.join("model");
+    std::fs::create_dir_all(&path).expect("model dir");
+    model::dance::DanceModel::write_random(&path, &tok, &gen, 1).expect("random model");
+    path
+}
