@@ -159,3 +159,125 @@ fn resampling_keeps_pitch_length_and_timing() {
         );
     }
 }
+
+/// The committed MP3 and OGG Vorbis fixtures (`tests/data/`, re-encodings of the CC0
+/// `loop_amen.flac`; see `tests/data/README.md`).
+fn fixture(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/data")
+        .join(name)
+}
+
+/// Onset envelope (feature column 0) of a clip.
+fn onset(a: &Audio) -> Vec<f32> {
+    model::features::extract(a)
+        .unwrap()
+        .iter()
+        .map(|f| f[model::features::COL_ONSET])
+        .collect()
+}
+
+/// Pearson correlation of two equally long series.
+fn correlation(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len().min(b.len()) as f32;
+    let (ma, mb) = (a.iter().sum::<f32>() / n, b.iter().sum::<f32>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+#[test]
+fn mp3_and_ogg_vorbis_decode_to_the_same_music_as_the_flac() {
+    let flac = decode_file(Path::new("/usr/share/sonic-pi/samples/loop_amen.flac"))
+        .expect("install the Debian package sonic-pi-samples (`.ci/setup`)");
+    let reference = onset(&flac);
+    let rms =
+        |a: &Audio| (a.samples.iter().map(|x| x * x).sum::<f32>() / a.samples.len() as f32).sqrt();
+    for (name, rate) in [
+        ("loop_amen.mp3", 24_000),
+        ("loop_amen.ogg", 44_100),
+        ("loop_amen_22k_mono.ogg", 22_050),
+    ] {
+        let a = decode_file(&fixture(name)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(a.sample_rate, rate, "{name}");
+        // Encoder delay and padding may add up to a few MP3 frames (1152 samples each).
+        assert!(
+            (a.duration_s() - flac.duration_s()).abs() < 0.08,
+            "{name}: {:.4} s vs {:.4} s",
+            a.duration_s(),
+            flac.duration_s()
+        );
+        assert!((rms(&a) / rms(&flac) - 1.0).abs() < 0.1, "{name}: level");
+        // Same drum hits at the same times: the onset envelopes correlate, at the best
+        // lag within two frames (the decoders' delays differ).
+        let o = onset(&a);
+        let n = reference.len().min(o.len()) - 2;
+        let best = (0..=2)
+            .flat_map(|d| [(d, 0), (0, d)])
+            .map(|(i, j)| correlation(&reference[i..i + n - 2], &o[j..j + n - 2]))
+            .fold(f32::NEG_INFINITY, f32::max);
+        assert!(best > 0.9, "{name}: onset correlation {best:.3}");
+    }
+}
+
+#[test]
+fn truncated_and_mislabelled_mp3_and_ogg_are_handled() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["loop_amen.mp3", "loop_amen.ogg"] {
+        let bytes = std::fs::read(fixture(name)).unwrap();
+        let full = decode_file(&fixture(name)).unwrap();
+        // Cut in the middle of a packet: the audio before the cut, no panic.
+        let cut = write(
+            dir.path(),
+            &format!("cut_{name}"),
+            &bytes[..bytes.len() / 2 + 7],
+        );
+        match decode_file(&cut) {
+            Ok(a) => {
+                assert!(
+                    a.samples.len() < full.samples.len() && a.duration_s() > 0.5,
+                    "{name}: {} of {} samples",
+                    a.samples.len(),
+                    full.samples.len()
+                );
+                assert_eq!(a.samples[..1000], full.samples[..1000], "{name}");
+            }
+            Err(e) => assert!(e.to_string().contains("cut_"), "{e}"),
+        }
+        // Only the first bytes (a header at most): an error naming the file.
+        let stub = write(dir.path(), &format!("stub_{name}"), &bytes[..40]);
+        match decode_file(&stub) {
+            Ok(a) => panic!("{name}: 40 bytes decoded to {} samples", a.samples.len()),
+            Err(e) => assert!(e.to_string().contains("stub_"), "{e}"),
+        }
+    }
+    // Text with an audio extension.
+    let fake = write(dir.path(), "fake.ogg", b"OggS? no, just text pretending\n");
+    let err = decode_file(&fake).unwrap_err();
+    assert!(err.to_string().contains("fake.ogg"), "{err}");
+}
+
+#[test]
+fn wav_whose_header_claims_gigabytes_decodes_what_is_there() {
+    // A data chunk size of 4 GB over 1000 real samples: no huge allocation, no panic.
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = wav_bytes(16_000, 1, &vec![vec![0.25]; 1000]);
+    bytes[40..44].copy_from_slice(&u32::MAX.to_le_bytes());
+    bytes[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
+    let p = write(dir.path(), "liar.wav", &bytes);
+    match decode_file(&p) {
+        Ok(a) => {
+            assert_eq!(a.sample_rate, 16_000);
+            assert!(
+                (900..=1000).contains(&a.samples.len()),
+                "{}",
+                a.samples.len()
+            );
+        }
+        Err(e) => assert!(e.to_string().contains("liar.wav"), "{e}"),
+    }
+}
