@@ -55,7 +55,8 @@ enum Command {
 
 fn init_tracing(verbose: u8) {
     let level = match verbose {
-        0 => "warn",
+        // symphonia logs its probe failures as errors; ours already names the file.
+        0 => "warn,symphonia_core=off,symphonia=off",
         1 => "info",
         2 => "debug",
         _ => "trace",

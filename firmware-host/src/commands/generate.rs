@@ -206,10 +206,7 @@ fn write_motion(path: &Path, format: Format, m: &Motion) -> anyhow::Result<()> {
 pub fn load_model(dir: Option<&Path>) -> anyhow::Result<DanceModel> {
     let model = match dir {
         Some(d) => DanceModel::load(d).with_context(|| format!("model {}", d.display()))?,
-        None => bail!(
-            "no model: this build embeds no default weights yet; pass --model DIR (a model \
-             folder from `mathdance train`), or dance a file with --motion"
-        ),
+        None => model::weights::edge_dance_model().context("the embedded edge model")?,
     };
     if model.feature_dim() != FEATURE_DIM {
         bail!(
