@@ -95,3 +95,32 @@ fn retarget_of_a_missing_motion_is_one_line_naming_the_file() {
     assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
     assert!(err.contains("no/such/clip.bvh"), "names the file: {err}");
 }
+
+/// The README's first command exactly (`mathdance replay`, no arguments), from an empty
+/// folder: everything it needs is embedded. It names the folder it wrote on stdout, and
+/// that folder holds the preview GIF and the telemetry CSV.
+#[test]
+fn quick_start_replay_on_the_embedded_defaults_leaves_a_preview_and_telemetry() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = std::process::Command::new(mathdance_e2e::mathdance_bin())
+        .arg("replay")
+        .current_dir(dir.path())
+        .output()
+        .expect("run mathdance");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "replay failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let folder = stdout
+        .split_whitespace()
+        .find(|w| w.contains("replay-"))
+        .unwrap_or_else(|| panic!("no output folder named in {stdout:?}"));
+    let folder = dir.path().join(folder);
+    for file in ["preview.gif", "telemetry.csv"] {
+        let meta = std::fs::metadata(folder.join(file))
+            .unwrap_or_else(|e| panic!("{file} missing from {}: {e}", folder.display()));
+        assert!(meta.len() > 1000, "{file} is nearly empty");
+    }
+}
