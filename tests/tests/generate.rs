@@ -81,9 +81,12 @@ fn generate_writes_npy_bvh_json_preview_and_angles() {
             assert_eq!(m.num_frames(), 40);
             // Same seed, same music → the same first frames as the BVH run's.
             let b = retarget::bvh::read_bvh(&bvh).expect("bvh");
+            // Horizontal root only: BVH import re-seats the floor when a clip's lowest
+            // ankle contradicts y = 0, which a random model's poses do.
             let (p, q) = (m.pose(0), b.pose(0));
+            let flat = |v: glam::Vec3| glam::Vec2::new(v.x, v.z);
             assert!(
-                (p.root - q.root).length() < 1e-3,
+                (flat(p.root) - flat(q.root)).length() < 1e-3,
                 "{:?} vs {:?}",
                 p.root,
                 q.root
