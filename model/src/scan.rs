@@ -54,12 +54,12 @@ impl Scan {
                 let ct = &c[(bi * l + t) * n..(bi * l + t + 1) * n];
                 for di in 0..d {
                     let mut acc = 0f32;
-                    for ni in 0..n {
+                    for (ni, &cn) in ct.iter().enumerate() {
                         let i = at + di * n + ni;
                         let prev = if t == 0 { 0.0 } else { hs[i - dn] };
                         let h = a[i] * prev + u[i];
                         hs[i] = h;
-                        acc += h * ct[ni];
+                        acc += h * cn;
                     }
                     ys[(bi * l + t) * d + di] = acc;
                 }
@@ -118,15 +118,15 @@ impl CustomOp3 for Scan {
                 let ct = &cv[(bi * l + t) * n..(bi * l + t + 1) * n];
                 let gyt = &gy[(bi * l + t) * d..(bi * l + t + 1) * d];
                 let gct = &mut gc[(bi * l + t) * n..(bi * l + t + 1) * n];
-                for di in 0..d {
-                    for ni in 0..n {
+                for (di, &gyd) in gyt.iter().enumerate() {
+                    for (ni, &cn) in ct.iter().enumerate() {
                         let k = di * n + ni;
                         let i = at + k;
                         // gh holds a_{t+1} ⊙ g_h_{t+1} from the step after.
-                        let g = gh[k] + gyt[di] * ct[ni];
+                        let g = gh[k] + gyd * cn;
                         gu[i] = g;
                         ga[i] = if t == 0 { 0.0 } else { g * hs[i - dn] };
-                        gct[ni] += gyt[di] * hs[i];
+                        gct[ni] += gyd * hs[i];
                         gh[k] = g * av[i];
                     }
                 }

@@ -439,9 +439,9 @@ fn tensor_fk_gradient_matches_finite_differences() {
         .to_vec1()
         .unwrap();
     let mut worst = 0f64;
-    for i in 0..x0.len() {
+    for (i, &gi) in g.iter().enumerate() {
         let fd = finite_difference(&loss, &x0, i, 1e-2);
-        worst = worst.max((fd - g[i] as f64).abs());
+        worst = worst.max((fd - gi as f64).abs());
     }
     assert!(worst < 2e-2, "FK gradient off by {worst}");
     assert!(g.iter().map(|v| v.abs()).sum::<f32>() > 1.0);

@@ -117,7 +117,7 @@ mod tests {
     fn drawing_is_clipped_and_lines_reach_both_ends() {
         let mut c = Canvas::new(10, 8);
         c.line((1.0, 1.0), (8.0, 6.0), 1.0, ink::LEFT);
-        assert_eq!(c.pixels[1 * 10 + 1], ink::LEFT);
+        assert_eq!(c.pixels[10 + 1], ink::LEFT);
         assert_eq!(c.pixels[6 * 10 + 8], ink::LEFT);
         c.line((-100.0, 3.0), (100.0, 3.0), 3.0, ink::RIGHT);
         c.line((f32::NAN, 0.0), (1.0, 1.0), 3.0, ink::BEAT);
