@@ -203,12 +203,7 @@ impl DanceModel {
     /// [`Self::load`] from in-memory files; `origin` (a folder path) names them in errors.
     pub fn from_files(files: &ModelFiles<'_>, origin: &Path) -> Result<DanceModel> {
         let tcfg = TokenizerConfig::from_toml_str(files.tokenizer_toml, &origin.join(CONFIG_FILE))?;
-        let norm_path = origin.join(NORM_FILE);
-        let norm: PoseNorm =
-            serde_json::from_str(files.norm_json).map_err(|e| TokenizerError::Norm {
-                path: norm_path.clone(),
-                message: e.to_string(),
-            })?;
+        let norm = PoseNorm::from_json_str(files.norm_json, &origin.join(NORM_FILE))?;
         let tokenizer = Tokenizer::from_parts(
             tcfg,
             norm,
