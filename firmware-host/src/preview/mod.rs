@@ -230,14 +230,7 @@ impl DancerView {
     fn draw(&self, c: &mut Canvas, pos: &[Vec3; NUM_JOINTS]) {
         for (panel, side) in [(0usize, false), (1, true)] {
             let dx = (panel * PANEL_W) as f32;
-            let fl = self.floor_y.round() as i64;
-            c.rect(
-                dx as i64 + 6,
-                fl,
-                dx as i64 + PANEL_W as i64 - 6,
-                fl + 1,
-                ink::FLOOR,
-            );
+            draw_floor(c, panel, self.floor_y);
             let pr = |p: Vec3| {
                 let (x, y) = project(p, side, self.centre, self.scale, self.floor_y);
                 (x + dx, y)
@@ -308,14 +301,7 @@ impl RigView {
         let (rot, pos) = fk(&self.kin, a, self.servos);
         for (panel, side) in [(2usize, false), (3, true)] {
             let dx = (panel * PANEL_W) as f32;
-            let fl = self.floor_y.round() as i64;
-            c.rect(
-                dx as i64 + 6,
-                fl,
-                dx as i64 + PANEL_W as i64 - 6,
-                fl + 1,
-                ink::FLOOR,
-            );
+            draw_floor(c, panel, self.floor_y);
             let pr = |p: Vec3| {
                 let lifted = p + Vec3::new(0.0, self.lift_m, 0.0);
                 let (x, y) = project(lifted, side, (0.0, 0.0), self.scale, self.floor_y);
@@ -339,6 +325,13 @@ fn fk(kin: &RigKinematics, angles: &[f32], n: usize) -> (Vec<Mat3>, Vec<Vec3>) {
     let mut pos = vec![Vec3::ZERO; n];
     kin.forward(angles, &mut rot, &mut pos);
     (rot, pos)
+}
+
+/// The floor line across panel `panel` at canvas height `floor_y`.
+fn draw_floor(c: &mut Canvas, panel: usize, floor_y: f32) {
+    let x0 = (panel * PANEL_W) as i64;
+    let fl = floor_y.round() as i64;
+    c.rect(x0 + 6, fl, x0 + PANEL_W as i64 - 6, fl + 1, ink::FLOOR);
 }
 
 #[cfg(test)]
