@@ -33,6 +33,10 @@ pub struct TokenizerArgs {
     /// Evaluate every clip of --data, not only its held-out (validation + test) part.
     #[arg(long)]
     pub all: bool,
+    /// With --motion: also write the tokenizer's reconstruction of the clip (.npy, frames × 147),
+    /// to see or replay what the codes keep.
+    #[arg(long, value_name = "OUT.npy", requires = "motion")]
+    pub reconstruction: Option<PathBuf>,
 }
 
 /// Runs `eval …`.
@@ -57,6 +61,13 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
         bail!("no clips to evaluate");
     }
     let metrics = evaluate(&tok, &clips).context("evaluating the tokenizer")?;
+    if let (Some(out), Some(clip)) = (&a.reconstruction, clips.first()) {
+        let (rec, _, _) = tok
+            .reconstruct_with_codes(clip)
+            .context("reconstructing the clip")?;
+        retarget::motion_io::write_npy(out, &rec)
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
     println!("{}", serde_json::to_string_pretty(&metrics)?);
     Ok(())
 }

@@ -12,7 +12,7 @@
 //! `--preview` writes the stick-figure GIF (with the rig when `--rig` is given);
 //! `--rig R --angles FILE.csv` also writes the retargeted servo angles (limits applied).
 
-use super::model_arg::{parse_genre, rig_or_default};
+use super::model_arg::{parse_genre, rig_or_default, SamplingArgs};
 use anyhow::{bail, Context as _};
 use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
 use firmware_host::show::{Emitter, JobError, MotionWorker, Track};
@@ -38,9 +38,8 @@ pub struct Args {
     /// Genre: id 0..=15 or a FineDance genre name (default: from the music alone).
     #[arg(long)]
     pub genre: Option<String>,
-    /// Sampling seed (same seed, same track → same dance).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub sampling: SamplingArgs,
     /// Model folder (default: the embedded edge model).
     #[arg(long)]
     pub model: Option<PathBuf>,
@@ -86,6 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--frames 0: at least one frame is needed");
     }
     let genre = args.genre.as_deref().map(parse_genre).transpose()?;
+    let opts = args.sampling.options(genre)?;
     let rig = args
         .rig
         .as_deref()
@@ -107,7 +107,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             track.duration_s()
         );
     }
-    let motion = generate_motion(args.model.as_deref(), &track, frames, genre, args.seed)?;
+    let motion = generate_motion(args.model.as_deref(), &track, frames, &opts)?;
     write_motion(&args.output, format, &motion)?;
     eprintln!(
         "{}: wrote {} frames ({:.2} s at 30 fps) to {}",
@@ -217,25 +217,16 @@ pub fn load_model(dir: Option<&Path>) -> anyhow::Result<DanceModel> {
     Ok(model)
 }
 
-fn options(genre: Option<u8>, seed: u64) -> GenerateOptions {
-    GenerateOptions {
-        genre,
-        seed,
-        ..GenerateOptions::default()
-    }
-}
-
 /// Full-lookahead generation of `frames` frames for `track`.
 fn generate_motion(
     model_dir: Option<&Path>,
     track: &Track,
     frames: usize,
-    genre: Option<u8>,
-    seed: u64,
+    opts: &GenerateOptions,
 ) -> anyhow::Result<Motion> {
     let model = load_model(model_dir)?;
     let motion = model
-        .generate(&track.features_flat(), frames, &options(genre, seed))
+        .generate(&track.features_flat(), frames, opts)
         .context("generating the dance")?;
     Ok(motion)
 }
@@ -247,8 +238,7 @@ fn generate_motion(
 pub fn model_worker(
     model_dir: Option<&Path>,
     track: &Track,
-    genre: Option<u8>,
-    seed: u64,
+    opts: GenerateOptions,
     ahead_chunks: usize,
 ) -> anyhow::Result<(String, MotionWorker)> {
     let name = match model_dir {
@@ -258,7 +248,6 @@ pub fn model_worker(
     let dir: Option<PathBuf> = model_dir.map(Path::to_path_buf);
     let features = track.features_flat();
     let frames = track.frames();
-    let opts = options(genre, seed);
     let job = move |em: &mut Emitter| -> Result<(), JobError> {
         let model = load_model(dir.as_deref()).map_err(|e| JobError(one_line(&e)))?;
         let fail = |e: model::dance::DanceError| JobError(format!("generating: {e}"));

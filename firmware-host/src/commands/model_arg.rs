@@ -1,5 +1,5 @@
 //! Arguments shared by `replay` and `generate`: the rig (embedded default), the genre,
-//! and where output folders go.
+//! token sampling, and where output folders go.
 
 use anyhow::{bail, Context as _};
 use retarget::rig::Rig;
@@ -129,5 +129,48 @@ mod tests {
         let rig = default_rig().unwrap();
         assert_eq!(rig.servos.len(), 20);
         assert_eq!(rig.source, PathBuf::from(DEFAULT_RIG_NAME));
+    }
+}
+
+/// How the generator picks each token (shared by `generate` and `replay`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct SamplingArgs {
+    /// Sampling seed (same seed, options and track → same dance).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Sample among the K most likely tokens; 1 is greedy (always the most likely).
+    #[arg(long, value_name = "K", default_value_t = 10)]
+    pub top_k: usize,
+    /// Softmax temperature of the sampling (> 0; lower is more conservative).
+    #[arg(long, value_name = "T", default_value_t = 1.0)]
+    pub temperature: f32,
+}
+
+impl SamplingArgs {
+    /// The generator options these arguments and `genre` ask for.
+    pub fn options(&self, genre: Option<u8>) -> anyhow::Result<model::dance::GenerateOptions> {
+        use model::generator::Sampling;
+        if self.top_k == 0 {
+            bail!("--top-k 0: keep at least one candidate (1 is greedy)");
+        }
+        if !(self.temperature.is_finite() && self.temperature > 0.0) {
+            bail!(
+                "--temperature {}: must be a positive number",
+                self.temperature
+            );
+        }
+        let sampling = if self.top_k == 1 {
+            Sampling::Greedy
+        } else {
+            Sampling::TopK {
+                k: self.top_k,
+                temperature: self.temperature,
+            }
+        };
+        Ok(model::dance::GenerateOptions {
+            genre,
+            sampling,
+            seed: self.seed,
+        })
     }
 }

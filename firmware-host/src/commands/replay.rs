@@ -63,9 +63,8 @@ pub struct Args {
     /// choose from the music).
     #[arg(long)]
     pub genre: Option<String>,
-    /// Sampling seed of the generator (same seed, same track → same dance).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub sampling: super::model_arg::SamplingArgs,
     /// Play no sound; time comes from the system clock.
     #[arg(long)]
     pub no_audio: bool,
@@ -325,8 +324,7 @@ fn motion_worker(
         None => super::generate::model_worker(
             args.model.as_deref(),
             track,
-            genre,
-            args.seed,
+            args.sampling.options(genre)?,
             AHEAD_CHUNKS,
         ),
     }
