@@ -18,6 +18,7 @@ pub mod generator;
 pub mod mamba;
 pub mod metrics;
 pub mod nn;
+pub mod retrieval;
 pub mod synth;
 pub mod tokenizer;
 pub mod train;

@@ -347,6 +347,11 @@ impl Adam {
         })
     }
 
+    /// Changes the learning rate (for schedules such as StepLR).
+    pub fn set_learning_rate(&mut self, lr: f64) {
+        self.cfg.lr = lr;
+    }
+
     /// Number of updates applied so far.
     pub fn step_count(&self) -> u64 {
         self.step

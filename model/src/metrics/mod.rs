@@ -35,6 +35,7 @@ pub mod joints;
 pub mod linalg;
 pub mod physical;
 pub mod retrieval;
+pub mod table;
 
 pub use bas::{bas, bas_from_channels, bas_from_speed};
 pub use classic::{classic_scores, clip_features, diversity, ClassicFeatures, ClassicScores};
@@ -47,3 +48,4 @@ pub use fid::{fid, frechet_distance, GaussianStats};
 pub use joints::{joint_positions, JointPositions};
 pub use physical::{foot_skating, ground_penetration, ContactConfig, FootSkate, Penetration};
 pub use retrieval::{retrieval_scores, RetrievalScores};
+pub use table::{metrics_table, MetricsRow, TestClip};

@@ -6,6 +6,7 @@
 //!   tests, benchmarks and smoke runs before a real corpus is available. It is not a
 //!   dance corpus and no shipped model is trained on it.
 
+pub mod retrieval;
 pub mod tokenizer;
 
 use glam::Vec3;
