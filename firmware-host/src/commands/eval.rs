@@ -1,15 +1,32 @@
 //! `mathdance eval …`: measure the learned stages (one subcommand per stage).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
+use model::dataset::{Dataset, DatasetOptions, Split};
 use model::eval_tokenizer::evaluate;
+use model::metrics::table::{heldout_synth_clips, metrics_table, random_dances, COLUMNS};
+use model::metrics::{MetricsRow, TestClip};
+use model::retrieval::data::{paired_clips, MusicSource};
+use model::retrieval::{FeatureCache, RetrievalEvaluator};
 use model::tokenizer::Tokenizer;
+use model::train::retrieval::evaluate_pairs;
+use retarget::motion::Motion;
 
 use super::train::MotionSource;
 
 /// The default tokenizer directory, relative to the working directory.
 pub const DEFAULT_TOKENIZER_DIR: &str = "model/weights/edge";
+/// The default retrieval evaluator directory, relative to the working directory.
+pub const DEFAULT_EVALUATOR_DIR: &str = "model/weights/edge/retrieval";
+/// The default dance model directory (tokenizer + generator), relative to the working
+/// directory.
+pub const DEFAULT_MODEL_DIR: &str = "model/weights/edge";
+/// Test clips synthesised when `eval generator` has no `--data`: the procedural corpus's
+/// test split, 20 clips as the paper's FineDance protocol (about 3 minutes on 2 cores
+/// without the model row at 1024 frames).
+pub const DEFAULT_TEST_CLIPS: usize = 20;
 
 /// Evaluate one stage of the model.
 #[derive(clap::Args, Debug)]
@@ -23,6 +40,62 @@ pub struct Args {
 pub enum Stage {
     /// Reconstruction metrics of a tokenizer (JSON on stdout).
     Tokenizer(TokenizerArgs),
+    /// Held-out dance → music retrieval of a retrieval evaluator (JSON on stdout).
+    Retrieval(RetrievalArgs),
+    /// The paper's table (gt, random, model rows; retrieval and classic metrics).
+    Generator(GeneratorArgs),
+}
+
+/// Options of `eval retrieval`.
+#[derive(clap::Args, Debug)]
+pub struct RetrievalArgs {
+    /// Evaluator directory (default: model/weights/edge/retrieval).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Dataset folder with music; its validation + test clips are scored.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Score every clip of --data, not only the held-out ones.
+    #[arg(long)]
+    pub all: bool,
+    /// Hop between windows, frames (default: half a window).
+    #[arg(long)]
+    pub stride: Option<usize>,
+    /// Where computed music features are cached (default: none).
+    #[arg(long)]
+    pub feature_cache: Option<PathBuf>,
+}
+
+/// Options of `eval generator`.
+#[derive(clap::Args, Debug)]
+pub struct GeneratorArgs {
+    /// Dance model directory (tokenizer + generator) for the `model` row (default:
+    /// model/weights/edge when it holds a generator; without one the row is left out).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Retrieval evaluator directory (default: model/weights/edge/retrieval; without one
+    /// the retrieval columns are empty).
+    #[arg(long)]
+    pub evaluator: Option<PathBuf>,
+    /// Dataset folder with music: its test split is scored. Default: the procedural
+    /// corpus's test split, synthesised in memory (deterministic).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Frames generated and scored per clip (paper: 1024 on FineDance).
+    #[arg(long, default_value_t = 1024)]
+    pub frames: usize,
+    /// Number of synthesised test clips (without --data).
+    #[arg(long, default_value_t = DEFAULT_TEST_CLIPS)]
+    pub clips: usize,
+    /// Corpus seed of the synthesised test clips (without --data).
+    #[arg(long, default_value_t = 1)]
+    pub corpus_seed: u64,
+    /// Seed of the random row and of the model's sampling.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print {"gt": {…}, "random": {…}, "model": {…}} instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of `eval tokenizer`.
@@ -42,6 +115,8 @@ pub struct TokenizerArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.stage {
         Stage::Tokenizer(a) => run_tokenizer(a),
+        Stage::Retrieval(a) => run_retrieval(a),
+        Stage::Generator(a) => run_generator(a),
     }
 }
 
@@ -67,5 +142,167 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
     }
     let metrics = evaluate(&tok, &clips).context("evaluating the tokenizer")?;
     println!("{}", serde_json::to_string_pretty(&metrics)?);
+    Ok(())
+}
+
+fn load_evaluator(dir: Option<&Path>) -> Result<Option<RetrievalEvaluator>> {
+    match dir {
+        Some(d) => Ok(Some(RetrievalEvaluator::load(d)?)),
+        None => {
+            let d = Path::new(DEFAULT_EVALUATOR_DIR);
+            if d.join(model::retrieval::CONFIG_FILE).exists() {
+                Ok(Some(RetrievalEvaluator::load(d)?))
+            } else {
+                Ok(None)
+            }
+        }
+    }
+}
+
+fn run_retrieval(a: RetrievalArgs) -> Result<()> {
+    let Some(ev) = load_evaluator(a.model.as_deref())? else {
+        bail!("no retrieval evaluator at {DEFAULT_EVALUATOR_DIR}; pass --model DIR");
+    };
+    let ds =
+        Dataset::open(&a.data, &DatasetOptions::default()).context("cannot open the dataset")?;
+    let source = MusicSource::Audio(FeatureCache::new(a.feature_cache.clone()));
+    let mut clips = Vec::new();
+    let splits: &[Split] = if a.all {
+        &[Split::Train, Split::Val, Split::Test]
+    } else {
+        &[Split::Val, Split::Test]
+    };
+    for s in splits {
+        clips.extend(paired_clips(ds.clips(*s), &source)?);
+    }
+    let stride = a.stride.unwrap_or(ev.config().window_frames / 2).max(1);
+    let Some(report) = evaluate_pairs(&ev, &clips, stride)? else {
+        bail!(
+            "{}: fewer than 2 windows of {} frames in the clips scored",
+            a.data.display(),
+            ev.config().window_frames
+        );
+    };
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
+}
+
+/// The test clips of `data`'s test split (all of its clips when it has no test split).
+fn dataset_test_clips(data: &Path, frames: usize) -> Result<Vec<TestClip>> {
+    let ds = Dataset::open(data, &DatasetOptions::default()).context("cannot open the dataset")?;
+    let mut clips = ds.clips(Split::Test).to_vec();
+    if clips.len() < 2 {
+        tracing::warn!(
+            "{}: fewer than 2 test-split clips; scoring every clip",
+            data.display()
+        );
+        clips = ds.all_clips().cloned().collect();
+    }
+    let pairs = paired_clips(&clips, &MusicSource::Audio(FeatureCache::default()))?;
+    pairs
+        .iter()
+        .zip(&clips)
+        .map(|(p, c)| {
+            Ok(TestClip::new(
+                &p.name,
+                c.genre,
+                &p.motion,
+                &p.music,
+                p.music_dim,
+                None,
+                frames,
+            )?)
+        })
+        .collect()
+}
+
+/// The model row's dances, one per test clip, generated from its music.
+fn model_dances(dir: &Path, clips: &[TestClip], seed: u64) -> Result<Vec<Motion>> {
+    let _ = (clips, seed);
+    bail!(
+        "{}: the model row needs model::dance (branch gen2), not merged yet",
+        dir.display()
+    )
+}
+
+fn format_table(rows: &[(&str, &MetricsRow)]) -> String {
+    let mut out = format!("{:<8}", "");
+    for c in COLUMNS {
+        out.push_str(&format!("{c:>11}"));
+    }
+    out.push('\n');
+    for (name, row) in rows {
+        out.push_str(&format!("{name:<8}"));
+        for v in row.values() {
+            match v {
+                Some(v) => out.push_str(&format!("{v:>11.3}")),
+                None => out.push_str(&format!("{:>11}", "-")),
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn run_generator(a: GeneratorArgs) -> Result<()> {
+    let started = Instant::now();
+    if a.frames < 3 {
+        bail!(
+            "--frames {} is too short to score (need at least 3)",
+            a.frames
+        );
+    }
+    let evaluator = load_evaluator(a.evaluator.as_deref())?;
+    if evaluator.is_none() {
+        tracing::warn!(
+            "no retrieval evaluator at {DEFAULT_EVALUATOR_DIR}: retrieval columns left empty"
+        );
+    }
+    let model_dir = match &a.model {
+        Some(d) => Some(d.clone()),
+        None => {
+            let d = PathBuf::from(DEFAULT_MODEL_DIR);
+            d.join("generator.toml").exists().then_some(d)
+        }
+    };
+    let clips = match &a.data {
+        Some(d) => dataset_test_clips(d, a.frames)?,
+        None => {
+            eprintln!(
+                "synthesising {} test clips of the procedural corpus (seed {}), {} frames each",
+                a.clips, a.corpus_seed, a.frames
+            );
+            heldout_synth_clips(a.corpus_seed, a.clips, a.frames)?
+        }
+    };
+    let gt: Vec<Motion> = clips.iter().map(|c| c.motion.clone()).collect();
+    let random = random_dances(&clips, a.seed)?;
+    let generated = match &model_dir {
+        Some(d) => Some(model_dances(d, &clips, a.seed)?),
+        None => {
+            tracing::warn!("no dance model at {DEFAULT_MODEL_DIR}: model row left out");
+            None
+        }
+    };
+    let mut rows: Vec<(&str, &[Motion])> = vec![("gt", &gt), ("random", &random)];
+    if let Some(g) = &generated {
+        rows.push(("model", g));
+    }
+    let table = metrics_table(&clips, &rows, evaluator.as_ref())?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&table)?);
+    } else {
+        let ordered: Vec<(&str, &MetricsRow)> = ["gt", "random", "model"]
+            .iter()
+            .filter_map(|n| table.get(*n).map(|r| (*n, r)))
+            .collect();
+        print!("{}", format_table(&ordered));
+    }
+    eprintln!(
+        "{} clips × {} frames in {:.0} s",
+        clips.len(),
+        clips.iter().map(TestClip::frames).min().unwrap_or(0),
+        started.elapsed().as_secs_f64()
+    );
     Ok(())
 }

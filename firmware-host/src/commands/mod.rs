@@ -13,3 +13,4 @@ pub mod rig;
 mod rig_arg;
 pub mod sim_bus;
 pub mod train;
+pub mod train_retrieval;

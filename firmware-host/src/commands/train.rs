@@ -21,6 +21,8 @@ pub struct Args {
 pub enum Stage {
     /// Train the FSQ dance tokenizer (or, with --quantizer vq, the VQ-VAE ablation).
     Tokenizer(TokenizerArgs),
+    /// Train the contrastive music–dance retrieval evaluator (the paper's metrics).
+    Retrieval(super::train_retrieval::RetrievalArgs),
 }
 
 /// Which quantizer to train.
@@ -67,6 +69,7 @@ pub struct TokenizerArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.stage {
         Stage::Tokenizer(a) => run_tokenizer(a),
+        Stage::Retrieval(a) => super::train_retrieval::run(a),
     }
 }
 
