@@ -4,8 +4,10 @@
 //! The command line (`main.rs`, `commands/`) wires them together.
 
 pub mod audio;
+pub mod beatlock;
 pub mod bus;
 pub mod clock;
+pub mod live;
 pub mod output;
 pub mod preview;
 pub mod show;

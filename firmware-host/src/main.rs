@@ -47,6 +47,9 @@ enum Command {
     /// Play a track and make the rig dance to it in sync (no arguments: the bundled
     /// track, the embedded humanoid20 rig, the simulated bus).
     Replay(commands::replay::Args),
+    /// Dance to live music from a microphone (or a file paced in real time), locked to
+    /// the beat as it is heard.
+    Live(commands::live::Args),
     /// Generate a dance for an audio file offline and write it as .npy, .bvh or .json.
     Generate(commands::generate::Args),
     /// Quantize a model folder's generator weights to GGUF (q8_0 or q4k).
@@ -85,6 +88,7 @@ fn main() -> ExitCode {
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
         Command::Replay(args) => commands::replay::run(args, cli.verbose),
+        Command::Live(args) => commands::live::run(args, cli.verbose),
         Command::Generate(args) => commands::generate::run(args),
         Command::Quantize(args) => commands::quantize::run(args),
     };

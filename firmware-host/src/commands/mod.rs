@@ -8,6 +8,7 @@ pub mod devices;
 pub mod eval;
 pub mod features;
 pub mod generate;
+pub mod live;
 mod model_arg;
 pub mod pose;
 pub mod quantize;
@@ -39,3 +40,4 @@ impl Exit {
         Self { code, message }
     }
 }
+pub mod train_retrieval;

@@ -23,6 +23,8 @@ pub enum Stage {
     Tokenizer(TokenizerArgs),
     /// Train the Mamba-Transformer music-to-dance generator on a tokenised corpus.
     Generator(GeneratorArgs),
+    /// Train the contrastive music–dance retrieval evaluator (the paper's metrics).
+    Retrieval(super::train_retrieval::RetrievalArgs),
 }
 
 /// Which quantizer to train.
@@ -70,6 +72,7 @@ pub fn run(args: Args) -> Result<()> {
     match args.stage {
         Stage::Tokenizer(a) => run_tokenizer(a),
         Stage::Generator(a) => run_generator(a),
+        Stage::Retrieval(a) => super::train_retrieval::run(a),
     }
 }
 

@@ -10,6 +10,7 @@
 
 pub mod augment;
 pub mod generator;
+pub mod retrieval;
 pub mod tokenizer;
 
 use glam::Vec3;

@@ -1,0 +1,218 @@
+//! What the rig does when the music stops: the dance eases into a gentle idle sway after
+//! a few seconds of silence, and into the rest pose after a longer one; when the music
+//! comes back the dance fades in again.
+
+use glam::{Mat3, Vec3};
+use retarget::motion::Pose;
+use retarget::FRAME_DIMS;
+
+/// Timings of the idle behaviour, seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdleConfig {
+    /// Silence before the dance starts easing into the idle sway.
+    pub idle_after_s: f64,
+    /// Silence before the idle sway starts easing into rest.
+    pub rest_after_s: f64,
+    /// Length of each fade.
+    pub fade_s: f64,
+    /// Sound that ends a silence must last this long (a click is not music).
+    pub wake_after_s: f64,
+    /// Period of the idle sway.
+    pub sway_period_s: f64,
+    /// Amplitude of the idle sway (spine roll), radians.
+    pub sway_rad: f32,
+}
+
+impl Default for IdleConfig {
+    fn default() -> Self {
+        Self {
+            idle_after_s: 2.0,
+            rest_after_s: 8.0,
+            fade_s: 1.5,
+            wake_after_s: 0.3,
+            sway_period_s: 4.0,
+            sway_rad: 0.06,
+        }
+    }
+}
+
+/// What the idle blender is doing, for status and telemetry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IdleState {
+    /// Dancing to the music.
+    Dancing,
+    /// Silence: swaying gently.
+    Idle,
+    /// Long silence: at rest.
+    Resting,
+}
+
+/// Blends the dance with the idle sway and the rest pose by how long it has been quiet.
+#[derive(Debug, Clone)]
+pub struct IdleBlend {
+    cfg: IdleConfig,
+    /// Time the current silence started, or `None` while there is sound.
+    quiet_since: Option<f64>,
+    /// Time the current sound started while still counted as silence.
+    loud_since: Option<f64>,
+    /// Dance weight and idle-vs-rest weight, eased towards their targets.
+    dance_w: f64,
+    rest_w: f64,
+    last_t: Option<f64>,
+    root: Vec3,
+    pose: Pose,
+}
+
+impl IdleBlend {
+    /// A blender starting in the dancing state.
+    pub fn new(cfg: IdleConfig) -> Self {
+        Self {
+            cfg,
+            quiet_since: None,
+            loud_since: None,
+            dance_w: 1.0,
+            rest_w: 0.0,
+            last_t: None,
+            root: Vec3::new(0.0, 0.9, 0.0),
+            pose: Pose::rest(),
+        }
+    }
+
+    /// Reports whether the music at time `t_s` is silent (call in time order).
+    pub fn observe(&mut self, t_s: f64, silent: bool) {
+        if silent {
+            self.loud_since = None;
+            self.quiet_since.get_or_insert(t_s);
+        } else if self.quiet_since.is_some() {
+            let since = *self.loud_since.get_or_insert(t_s);
+            if t_s - since >= self.cfg.wake_after_s {
+                self.quiet_since = None;
+                self.loud_since = None;
+            }
+        }
+    }
+
+    /// The current state.
+    pub fn state(&self) -> IdleState {
+        if self.dance_w > 0.5 {
+            IdleState::Dancing
+        } else if self.rest_w > 0.5 {
+            IdleState::Resting
+        } else {
+            IdleState::Idle
+        }
+    }
+
+    /// Blends `frame` (the dance at output time `t_s`, FRAME_DIMS floats) in place.
+    pub fn apply(&mut self, t_s: f64, frame: &mut [f32]) {
+        let dt = self.last_t.map_or(0.0, |l| (t_s - l).max(0.0));
+        self.last_t = Some(t_s);
+        let quiet = self.quiet_since.map_or(0.0, |q| (t_s - q).max(0.0));
+        let dance_target = if quiet >= self.cfg.idle_after_s {
+            0.0
+        } else {
+            1.0
+        };
+        let rest_target = if quiet >= self.cfg.rest_after_s {
+            1.0
+        } else {
+            0.0
+        };
+        let step = dt / self.cfg.fade_s.max(1e-3);
+        let ease = |w: f64, target: f64| {
+            if w < target {
+                (w + step).min(target)
+            } else {
+                (w - step).max(target)
+            }
+        };
+        self.dance_w = ease(self.dance_w, dance_target);
+        self.rest_w = ease(self.rest_w, rest_target);
+        if frame.len() < FRAME_DIMS {
+            return;
+        }
+        if self.dance_w >= 1.0 {
+            self.root = Vec3::new(frame[0], frame[1], frame[2]);
+            return;
+        }
+        // The still pose: the idle sway (spine roll) faded towards rest.
+        let sway = (1.0 - self.rest_w) as f32
+            * self.cfg.sway_rad
+            * (std::f64::consts::TAU * t_s / self.cfg.sway_period_s).sin() as f32;
+        self.pose = Pose::rest();
+        self.pose.root = self.root;
+        for j in [3usize, 6, 9] {
+            self.pose.local[j] = Mat3::from_rotation_z(sway / 3.0);
+        }
+        let still = self.pose.to_frame();
+        let w = smooth(self.dance_w) as f32;
+        for (o, s) in frame[3..FRAME_DIMS].iter_mut().zip(&still[3..]) {
+            *o = s + w * (*o - s);
+        }
+        frame[..3].copy_from_slice(&self.root.to_array());
+    }
+}
+
+/// Smoothstep: fades that start and end gently.
+fn smooth(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dance_frame(t: f64) -> Vec<f32> {
+        let mut p = Pose::rest();
+        p.root = Vec3::new(0.0, 0.9, 0.0);
+        p.local[16] = Mat3::from_rotation_x((t * 3.0).sin() as f32);
+        p.to_frame().to_vec()
+    }
+
+    #[test]
+    fn silence_goes_idle_then_rest_and_music_brings_the_dance_back() {
+        let mut b = IdleBlend::new(IdleConfig::default());
+        let mut states = Vec::new();
+        let mut arm = Vec::new();
+        for i in 0..(30 * 30) {
+            let t = i as f64 / 30.0;
+            // Music 0–5 s, silence 5–20 s, music again from 20 s.
+            b.observe(t, (5.0..20.0).contains(&t));
+            let mut f = dance_frame(t);
+            b.apply(t, &mut f);
+            states.push(b.state());
+            arm.push(Pose::from_frame(&f).local[16]);
+        }
+        let at = |t: f64| states[(t * 30.0) as usize];
+        assert_eq!(at(4.0), IdleState::Dancing);
+        assert_eq!(at(9.0), IdleState::Idle);
+        assert_eq!(at(18.0), IdleState::Resting);
+        assert_eq!(at(25.0), IdleState::Dancing);
+        // At rest the arm is still; transitions are continuous (no jumps).
+        let still = arm[(18.0 * 30.0) as usize];
+        assert!((arm[(19.0 * 30.0) as usize] - still).abs_diff_eq(Mat3::ZERO, 1e-4));
+        for w in arm.windows(2) {
+            let d = (w[1] - w[0])
+                .abs()
+                .to_cols_array()
+                .iter()
+                .cloned()
+                .fold(0.0, f32::max);
+            assert!(d < 0.2, "jump of {d}");
+        }
+    }
+
+    #[test]
+    fn a_click_in_the_silence_does_not_wake_the_dance() {
+        let mut b = IdleBlend::new(IdleConfig::default());
+        for i in 0..(12 * 30) {
+            let t = i as f64 / 30.0;
+            let click = (10.0..10.1).contains(&t);
+            b.observe(t, !click);
+            let mut f = dance_frame(t);
+            b.apply(t, &mut f);
+        }
+        assert_eq!(b.state(), IdleState::Resting);
+    }
+}

@@ -1,0 +1,177 @@
+//! Motion accents found as they stream in: local minima of the Gaussian-smoothed joint
+//! rotation speed (the moments a dancer "hits" a pose), the same kind of event the beat
+//! alignment score (model::metrics::bas) looks for.
+
+use retarget::FRAME_DIMS;
+use std::collections::VecDeque;
+
+/// Streaming detector of speed minima over SMPL frames.
+///
+/// The speed of frame `i` is the L2 norm of the change of its 6D joint rotations from
+/// frame `i − 1` (the root translation is left out: a servo rig does not travel). The
+/// speeds are smoothed with a Gaussian of `sigma` frames truncated at 2σ, so a minimum at
+/// frame `i` is final once frame `i + 2σ + 1` has arrived.
+#[derive(Debug, Clone)]
+pub struct MinimaDetector {
+    kernel: Vec<f64>,
+    radius: usize,
+    /// Raw speeds of frames `first_speed ..`.
+    speeds: VecDeque<f64>,
+    first_speed: usize,
+    /// Smoothed speeds of the last two finished frames, and the index of the newer one.
+    last_two: Option<(f64, f64, usize)>,
+    prev_frame: Option<[f32; FRAME_DIMS]>,
+    frames: usize,
+    minima: VecDeque<usize>,
+}
+
+impl MinimaDetector {
+    /// A detector smoothing with a Gaussian of `sigma` frames (clamped to 0.5..=20).
+    pub fn new(sigma: f64) -> Self {
+        let sigma = sigma.clamp(0.5, 20.0);
+        let radius = (2.0 * sigma).ceil() as usize;
+        let mut kernel: Vec<f64> = (0..=2 * radius)
+            .map(|i| {
+                let x = i as f64 - radius as f64;
+                (-0.5 * (x / sigma).powi(2)).exp()
+            })
+            .collect();
+        let sum: f64 = kernel.iter().sum();
+        kernel.iter_mut().for_each(|k| *k /= sum);
+        Self {
+            kernel,
+            radius,
+            speeds: VecDeque::new(),
+            first_speed: 1,
+            last_two: None,
+            prev_frame: None,
+            frames: 0,
+            minima: VecDeque::new(),
+        }
+    }
+
+    /// Frames of delay before a minimum is known (2σ + 1).
+    pub fn delay_frames(&self) -> usize {
+        self.radius + 1
+    }
+
+    /// Frames pushed so far.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Frames up to which every minimum has been found (exclusive).
+    pub fn final_until(&self) -> usize {
+        self.frames.saturating_sub(self.radius + 1)
+    }
+
+    /// Pushes one frame ([`FRAME_DIMS`] floats).
+    pub fn push(&mut self, frame: &[f32]) {
+        let mut cur = [0f32; FRAME_DIMS];
+        let n = frame.len().min(FRAME_DIMS);
+        cur[..n].copy_from_slice(&frame[..n]);
+        if let Some(prev) = &self.prev_frame {
+            let s: f64 = cur[3..]
+                .iter()
+                .zip(&prev[3..])
+                .map(|(a, b)| f64::from(a - b).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            self.speeds.push_back(if s.is_finite() { s } else { 0.0 });
+        }
+        self.prev_frame = Some(cur);
+        self.frames += 1;
+        // Smooth the speed of frame `c` once frames up to c + radius exist (edges clamp).
+        while let Some(c) = self.next_centre() {
+            let v = self.smoothed(c);
+            match self.last_two {
+                Some((a, b, i)) => {
+                    if b < a && b <= v {
+                        self.minima.push_back(i);
+                    }
+                    self.last_two = Some((b, v, c));
+                }
+                None => self.last_two = Some((v, v, c)),
+            }
+            // Keep only what future windows reach.
+            while self.first_speed + self.radius < c + 1 && self.speeds.len() > 2 * self.radius + 1
+            {
+                self.speeds.pop_front();
+                self.first_speed += 1;
+            }
+        }
+    }
+
+    /// The next frame whose smoothed speed can be computed, if any.
+    fn next_centre(&self) -> Option<usize> {
+        let c = self.last_two.map_or(1, |(_, _, i)| i + 1);
+        (self.speeds.len() > 0 && c + self.radius < self.first_speed + self.speeds.len())
+            .then_some(c)
+    }
+
+    fn smoothed(&self, c: usize) -> f64 {
+        let last = self.first_speed + self.speeds.len() - 1;
+        let r = self.radius as isize;
+        (-r..=r)
+            .zip(&self.kernel)
+            .map(|(d, k)| {
+                let i = (c as isize + d).clamp(self.first_speed as isize, last as isize) as usize;
+                k * self.speeds[i - self.first_speed]
+            })
+            .sum()
+    }
+
+    /// The minima found (frame indices), oldest first.
+    pub fn minima(&self) -> impl Iterator<Item = usize> + '_ {
+        self.minima.iter().copied()
+    }
+
+    /// Forgets minima before frame `frame`.
+    pub fn forget_before(&mut self, frame: usize) {
+        while self.minima.front().is_some_and(|&m| m < frame) {
+            self.minima.pop_front();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame whose rotation channels sit at `x` (speed = |Δx|·√144).
+    fn frame(x: f32) -> Vec<f32> {
+        let mut f = vec![0.0; FRAME_DIMS];
+        f[3..].iter_mut().for_each(|v| *v = x);
+        f
+    }
+
+    #[test]
+    fn finds_the_stops_of_a_back_and_forth_motion() {
+        // Position sin(2π t / 20): speed minima at the turning points, every 10 frames
+        // from frame 5.
+        let mut d = MinimaDetector::new(2.0);
+        for i in 0..100 {
+            d.push(&frame((std::f32::consts::TAU * i as f32 / 20.0).sin()));
+        }
+        let m: Vec<usize> = d.minima().collect();
+        assert!(m.len() >= 8, "{m:?}");
+        for w in m.windows(2) {
+            assert!((w[1] - w[0]).abs_diff(10) <= 1, "{m:?}");
+        }
+        assert!(
+            m.iter().all(|&i| (i + 5) % 10 <= 1 || (i + 5) % 10 == 9),
+            "{m:?}"
+        );
+        assert!(m.iter().all(|&i| i < d.final_until()));
+    }
+
+    #[test]
+    fn a_still_pose_has_no_minima_and_memory_stays_bounded() {
+        let mut d = MinimaDetector::new(5.0);
+        for _ in 0..10_000 {
+            d.push(&frame(0.3));
+        }
+        assert_eq!(d.minima().count(), 0);
+        assert!(d.speeds.len() <= 2 * d.radius + 2);
+    }
+}

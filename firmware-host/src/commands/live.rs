@@ -1,0 +1,300 @@
+//! `mathdance live`: dance to music heard now, from a microphone or a file paced in real
+//! time, locked to the beat (see `firmware_host::live` and ARCHITECTURE.md, "Beat lock").
+
+use super::model_arg::{parse_genre, rig_or_default, timestamped_dir, SamplingArgs};
+use super::{Exit, EXIT_FAULT, EXIT_INTERRUPTED};
+use anyhow::{bail, Context as _};
+use firmware_host::audio::{AudioSource, CpalInput, FileSource};
+use firmware_host::bus::{open_bus, BusSpec};
+use firmware_host::clock::{Clock, SimClock};
+use firmware_host::live::{AudioClock, LiveConfig, LiveCounters, LiveJob, LiveReport};
+use firmware_host::output::{EndReason, OutputConfig};
+use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
+use firmware_host::show::{self, MotionWorker, ShowEnd, ShowParams, ShowProgress};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use retarget::FRAME_DIMS;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Dance to live music: capture an input device (or pace a file in real time), track
+/// the beat as it is heard, generate with the streaming model and drive the rig, the
+/// motion's accents locked onto the predicted beats.
+///
+/// Writes telemetry.csv, summary.json (latency, beat lock, faults) and preview.gif into
+/// out/live-<UTC time>/ (or --out-dir).
+///
+/// Exit codes: 0 the input ended (or --duration was reached) and the rig is at rest;
+/// 1 an error before starting (bad input, rig, bus, model); 2 bad usage; 3 the show
+/// ended early (input lost, bus fault, generation failure) — the rig was eased to rest;
+/// 130 interrupted (Ctrl-C, SIGTERM): the rig eased to rest, torque off.
+#[derive(clap::Args, Debug)]
+#[command(verbatim_doc_comment)]
+pub struct Args {
+    /// Audio input: a device id or name from `mathdance devices` (default: the default
+    /// input), or file:PATH to feed a recorded file through the same real-time path.
+    #[arg(long)]
+    pub input: Option<String>,
+    /// Rig file (`.toml`). Default: the embedded configs/rigs/humanoid20.toml.
+    #[arg(long)]
+    pub rig: Option<String>,
+    /// Bus spec: sim[@BAUD][+FAULTS], dxl:PORT[@BAUD], sim:PATH[@BAUD], maestro:PORT,
+    /// ssc32:PORT.
+    #[arg(long, default_value = "sim")]
+    pub bus: String,
+    /// Model folder (default: the embedded edge model).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Genre to dance in: id 0..=15 or a FineDance genre name (default: from the music).
+    #[arg(long)]
+    pub genre: Option<String>,
+    #[command(flatten)]
+    pub sampling: SamplingArgs,
+    /// Stop after this many seconds of audio.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Simulated time, as fast as the machine allows (needs --input file:PATH and --bus
+    /// sim): the same causal pipeline, for tests and long soak runs.
+    #[arg(long)]
+    pub fast: bool,
+    /// Output loop rate, Hz (1..=200).
+    #[arg(long, default_value_t = 50.0)]
+    pub rate: f64,
+    /// Telemetry CSV (default: <out-dir>/telemetry.csv).
+    #[arg(long, value_name = "FILE.csv")]
+    pub log: Option<PathBuf>,
+    /// Write no preview GIF.
+    #[arg(long)]
+    pub no_preview: bool,
+    /// Folder for the outputs (default: out/live-<UTC time>/).
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+}
+
+/// Seconds of audio the input ring buffer holds.
+const INPUT_BUFFER_S: f32 = 2.0;
+/// Read size of a file input, seconds (a live callback delivers about this much).
+const FILE_CHUNK_S: f64 = 0.01;
+/// Chunks the live job may run ahead of the output (only reached with --fast).
+const AHEAD_CHUNKS: usize = 64;
+
+/// Runs `live`. `verbose` > 0 hides the status line.
+pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration {d}: must be a positive number of seconds");
+        }
+    }
+    let spec = BusSpec::parse(&args.bus)?;
+    let file = args.input.as_deref().and_then(|i| i.strip_prefix("file:"));
+    if args.fast && (file.is_none() || !matches!(spec, BusSpec::Sim { .. })) {
+        bail!("--fast (simulated time) needs --input file:PATH and --bus sim");
+    }
+    let rig = rig_or_default(args.rig.as_deref())?;
+    rig.check_retargetable()
+        .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
+    let genre = args.genre.as_deref().map(parse_genre).transpose()?;
+    let options = args.sampling.options(genre)?;
+    let stop = firmware_host::signals::stop_flag()?;
+
+    // The clock: simulated with --fast, else the audio clock the job drives.
+    let sim_clock = args.fast.then(SimClock::new);
+    let audio_clock = (!args.fast).then(AudioClock::new);
+    let clock: Arc<dyn Clock> = match (&sim_clock, &audio_clock) {
+        (Some(c), _) => Arc::new(c.clone()),
+        (None, Some(c)) => Arc::new(c.clone()),
+        (None, None) => unreachable!("one of the two clocks exists"),
+    };
+    let source: Box<dyn AudioSource> = match (file, args.input.as_deref()) {
+        (Some(path), _) => {
+            let path = Path::new(path);
+            if args.fast {
+                Box::new(FileSource::fast(path, FILE_CHUNK_S).context("--input")?)
+            } else {
+                // Paced on the wall clock: chunk k is released when a microphone would
+                // have delivered it.
+                let wall: Arc<dyn Clock> = Arc::new(firmware_host::clock::SystemClock::new());
+                Box::new(FileSource::paced(path, FILE_CHUNK_S, wall).context("--input")?)
+            }
+        }
+        (None, device) => Box::new(CpalInput::open(device, INPUT_BUFFER_S).context("--input")?),
+    };
+    let input_name = source.describe();
+    let mut cfg = LiveConfig::for_latency(f64::from(rig.actuator_latency_ms) / 1e3);
+    cfg.max_s = args.duration;
+    let counters = Arc::new(LiveCounters::default());
+    let report = Arc::new(Mutex::new(LiveReport::default()));
+    let model_dir = args.model.clone();
+    let job = LiveJob {
+        source,
+        load_model: Box::new(move || {
+            super::generate::load_model(model_dir.as_deref()).map_err(|e| format!("{e:#}"))
+        }),
+        options,
+        config: cfg,
+        clock: audio_clock.clone(),
+        counters: counters.clone(),
+        report: report.clone(),
+    };
+    let mut worker = MotionWorker::spawn("mathdance-live", AHEAD_CHUNKS, move |em| job.run(em))?;
+    // The model loads and the input starts before the bus is touched.
+    worker
+        .prefetch(1, Duration::from_secs(120))
+        .map_err(|e| anyhow::anyhow!("live input: {e}"))?;
+
+    let out_dir = match &args.out_dir {
+        Some(d) => {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("{}: cannot create the output folder", d.display()))?;
+            d.clone()
+        }
+        None => timestamped_dir(Path::new("out"), "live")?,
+    };
+    let log_path = args
+        .log
+        .clone()
+        .unwrap_or_else(|| out_dir.join("telemetry.csv"));
+    let bus_clock: Arc<dyn Clock> = match &sim_clock {
+        Some(c) => Arc::new(c.clone()),
+        None => Arc::new(firmware_host::clock::SystemClock::new()),
+    };
+    let bus = open_bus(&spec, &rig, bus_clock).with_context(|| format!("opening {spec}"))?;
+    let output = OutputConfig {
+        rate_hz: args.rate,
+        stop_flag: Some(stop),
+        log_path: Some(log_path.clone()),
+        ..OutputConfig::default()
+    };
+    let bar = status_bar(verbose > 0);
+    let outcome = show::run(
+        ShowParams {
+            rig: rig.clone(),
+            bus,
+            clock,
+            output,
+            worker,
+            keep_every: if args.no_preview { 0 } else { PREVIEW_STRIDE },
+        },
+        &mut |p| bar.set_message(status_message(p, &counters)),
+    )
+    .context("the show could not start")?;
+    bar.finish_and_clear();
+    eprint!("{}", outcome.report);
+    let live = report.lock().map(|r| r.clone()).unwrap_or_default();
+
+    let mut written = vec![file_name(&log_path)];
+    if !args.no_preview && outcome.kept.motion.len() >= FRAME_DIMS {
+        let path = out_dir.join("preview.gif");
+        let input = PreviewInput {
+            motion: &outcome.kept.motion,
+            stride: PREVIEW_STRIDE,
+            rig: Some((&rig, &outcome.kept.angles)),
+            beats_s: &[],
+        };
+        write_gif(&path, &input)?;
+        written.push(file_name(&path));
+    }
+    let r = &outcome.report;
+    let ms = |q: f64| live.latency.quantile(q).map(|s| s * 1e3);
+    let summary = serde_json::json!({
+        "input": input_name,
+        "rig": rig.source.display().to_string(),
+        "bus": spec.to_string(),
+        "fast": args.fast,
+        "audio_s": live.audio_s,
+        "frames": live.frames,
+        "end": format!("{:?}", outcome.end),
+        "loop_end": r.end.to_string(),
+        "latency_ms": { "p50": ms(0.5), "p99": ms(0.99), "max": live.latency.max_s() * 1e3,
+                        "tokens": live.latency.count() },
+        "delay_s": live.delay_s,
+        "beats_tracked": live.beats,
+        "warp": { "snapped": live.warp.snapped, "unsnapped": live.warp.unsnapped,
+                  "free": live.warp.free, "late_frames": live.warp.late_frames },
+        "input_overruns": counters.overruns.load(Ordering::Relaxed),
+        "frames_late": r.frames_late,
+        "bus_errors": r.bus_errors,
+        "faults": r.faults.len(),
+        "torque_off": r.torque_off,
+    });
+    let summary_path = out_dir.join("summary.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("{}: cannot write", summary_path.display()))?;
+    written.push(file_name(&summary_path));
+    println!(
+        "live: wrote {} in {}",
+        written.join(", "),
+        out_dir.display()
+    );
+
+    match outcome.end {
+        ShowEnd::Finished if matches!(r.end, EndReason::StreamEnded) => Ok(()),
+        ShowEnd::Finished | ShowEnd::LoopEnded => Err(Exit::new(
+            EXIT_FAULT,
+            format!("the show ended early: {}; the rig was eased to rest", r.end),
+        )
+        .into()),
+        ShowEnd::Interrupted => Err(Exit::new(
+            EXIT_INTERRUPTED,
+            "interrupted: the rig eased to rest".to_string(),
+        )
+        .into()),
+        ShowEnd::GenerationFailed => Err(Exit::new(
+            EXIT_FAULT,
+            format!(
+                "live input stopped: {}; the rig was eased to rest",
+                outcome
+                    .generation_error
+                    .map(|e| e.0)
+                    .unwrap_or_else(|| "unknown error".into())
+            ),
+        )
+        .into()),
+    }
+}
+
+fn status_bar(hidden: bool) -> ProgressBar {
+    let target = if hidden {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr_with_hz(10)
+    };
+    let bar = ProgressBar::with_draw_target(None, target);
+    if let Ok(style) = ProgressStyle::with_template("{spinner} live {msg}") {
+        bar.set_style(style);
+    }
+    bar.enable_steady_tick(Duration::from_millis(100));
+    bar
+}
+
+fn status_message(p: &ShowProgress, c: &LiveCounters) -> String {
+    let tempo = c.tempo_centi_bpm.load(Ordering::Relaxed) as f64 / 100.0;
+    let state = match c.idle_state.load(Ordering::Relaxed) {
+        0 => "dancing",
+        1 => "idle",
+        _ => "resting",
+    };
+    let err = match p.stats.tracking_max_mean() {
+        Some((max, mean)) => format!("err max {max:.1}° mean {mean:.1}°"),
+        None => "err -".to_string(),
+    };
+    format!(
+        "{:7.1} s  {}  {state}  tokens {}  late {}  {err}  faults {}",
+        p.clock_s,
+        if tempo > 0.0 {
+            format!("{tempo:5.1} BPM")
+        } else {
+            "  -- BPM".into()
+        },
+        c.tokens.load(Ordering::Relaxed),
+        c.late_frames.load(Ordering::Relaxed),
+        p.stats.faults(),
+    )
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
