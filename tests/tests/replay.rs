@@ -156,9 +156,8 @@ fn replay_lands_the_servos_motion_on_the_beat() {
 
 /// The same check with the trained model: the embedded default, or the model folder
 /// `MATHDANCE_TEST_MODEL=DIR`.
+/// (The beat lock is on, as by default; `--no-beat-lock` plays the raw model.)
 #[test]
-#[ignore = "goal not reached: the shipped edge model (800 steps) scores BAS 0.21 on the beat \
-            and 0.22 half a beat off (issue 8); run with --ignored to measure a model"]
 fn replay_with_the_trained_model_lands_on_the_beat() {
     let dir = tempfile::tempdir().expect("temp dir");
     let mut args = vec!["--fast".to_string(), "--no-preview".into()];

@@ -69,6 +69,11 @@ pub struct WarpConfig {
     pub drift_gain: f64,
     /// Anchor spacing without a beat, seconds.
     pub free_step_s: f64,
+    /// Depth of the beat pulse, 0..1: between two beat anchors the playback rate follows
+    /// `1 − pulse · cos(2π φ)` over the beat's phase φ (mean 1), so the motion slows
+    /// into every beat and a speed minimum — an accent — falls on it even where the
+    /// generated motion has none. 0 plays the motion evenly.
+    pub pulse: f64,
 }
 
 impl Default for WarpConfig {
@@ -81,6 +86,7 @@ impl Default for WarpConfig {
             search_beats: 0.4,
             drift_gain: 0.3,
             free_step_s: 0.5,
+            pulse: 0.6,
         }
     }
 }
@@ -91,6 +97,8 @@ struct Anchor {
     out: f64,
     /// Motion frame.
     mot: f64,
+    /// Whether the anchor sits on a beat.
+    beat: bool,
 }
 
 /// Counters of what the warp did.
@@ -142,6 +150,7 @@ impl BeatWarp {
             anchor: Anchor {
                 out: delay_frames,
                 mot: 0.0,
+                beat: false,
             },
             next: None,
             delay_frames,
@@ -207,7 +216,11 @@ impl BeatWarp {
                 // Far behind (e.g. a gap in the output): restart the mapping at `j`.
                 tracing::debug!(out, "beat warp: re-seating the anchor");
                 let mot = self.next.map_or(self.anchor.mot, |n| n.mot);
-                self.anchor = Anchor { out: j, mot };
+                self.anchor = Anchor {
+                    out: j,
+                    mot,
+                    beat: false,
+                };
                 self.next = None;
                 steps = 0;
             }
@@ -220,7 +233,12 @@ impl BeatWarp {
             return Ok(false);
         };
         let a = self.anchor;
-        let m = a.mot + (j - a.out) * (next.mot - a.mot) / (next.out - a.out).max(1e-9);
+        let mut phase = ((j - a.out) / (next.out - a.out).max(1e-9)).clamp(0.0, 1.0);
+        if a.beat && next.beat {
+            let p = self.cfg.pulse.clamp(0.0, 0.95);
+            phase -= p * (std::f64::consts::TAU * phase).sin() / std::f64::consts::TAU;
+        }
+        let m = a.mot + phase * (next.mot - a.mot);
         let m = m.max(0.0);
         let total = self.minima.frames();
         if m.ceil() as usize >= total {
@@ -291,8 +309,13 @@ impl BeatWarp {
         let free = rate1 + cfg.drift_gain * (nominal - rate1);
         let free = free.clamp(a.mot + cfg.min_rate * gap, a.mot + cfg.max_rate * gap);
         if period <= 0.0 {
+            tracing::trace!(out, free, "beat warp free anchor");
             self.stats.free += 1;
-            return Ok(Anchor { out, mot: free });
+            return Ok(Anchor {
+                out,
+                mot: free,
+                beat: false,
+            });
         }
         let lo = (free - cfg.search_beats * period).max(a.mot + cfg.min_rate * gap);
         let hi = (free + cfg.search_beats * period).min(a.mot + cfg.max_rate * gap);
@@ -311,14 +334,29 @@ impl BeatWarp {
         };
         let best = nearest(lo, hi)
             .or_else(|| nearest(a.mot + cfg.min_rate * gap, a.mot + cfg.max_rate * gap));
+        tracing::trace!(
+            out,
+            free,
+            ?best,
+            minima = self.minima.minima().count(),
+            "beat warp anchor"
+        );
         match best {
             Some(m) => {
                 self.stats.snapped += 1;
-                Ok(Anchor { out, mot: m })
+                Ok(Anchor {
+                    out,
+                    mot: m,
+                    beat: true,
+                })
             }
             None => {
                 self.stats.unsnapped += 1;
-                Ok(Anchor { out, mot: free })
+                Ok(Anchor {
+                    out,
+                    mot: free,
+                    beat: true,
+                })
             }
         }
     }

@@ -14,6 +14,7 @@
 
 use super::model_arg::{parse_genre, rig_or_default, SamplingArgs};
 use anyhow::{bail, Context as _};
+use firmware_host::beatlock::{BeatWarp, KnownBeats, WarpConfig};
 use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
 use firmware_host::show::{Emitter, JobError, MotionWorker, Track};
 use model::dance::{DanceModel, GenerateOptions};
@@ -49,6 +50,10 @@ pub struct Args {
     /// Rig file: shown in the preview, and retargeted for --angles.
     #[arg(long)]
     pub rig: Option<String>,
+    /// Time-warp the dance so its accents land on the track's beats (as `replay` does;
+    /// see ARCHITECTURE.md, "Beat lock").
+    #[arg(long)]
+    pub beat_lock: bool,
     /// Write the rig's servo angles (degrees, limits applied) as CSV; needs --rig.
     #[arg(long, value_name = "FILE.csv", requires = "rig")]
     pub angles: Option<PathBuf>,
@@ -107,7 +112,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             track.duration_s()
         );
     }
-    let motion = generate_motion(args.model.as_deref(), &track, frames, &opts)?;
+    let mut motion = generate_motion(args.model.as_deref(), &track, frames, &opts)?;
+    if args.beat_lock {
+        let mut w = WarpedOutput::new(Some(KnownBeats::new(track.beats_s.clone())), frames);
+        motion = Motion::new(FPS, w.push(motion.data(), true)).context("beat-locking the dance")?;
+    }
     write_motion(&args.output, format, &motion)?;
     eprintln!(
         "{}: wrote {} frames ({:.2} s at 30 fps) to {}",
@@ -234,11 +243,13 @@ fn generate_motion(
 /// The model's streaming generator on a worker thread, fed the whole track's features
 /// one token (8 frames) at a time as fast as it takes them, so it runs ahead of the
 /// playhead. The model is loaded on the worker (a load error arrives through
-/// [`MotionWorker::prefetch`], before the bus is opened).
+/// [`MotionWorker::prefetch`], before the bus is opened). With `beat_lock`, the motion is
+/// time-warped so its accents land on the track's beats ([`BeatWarp`]).
 pub fn model_worker(
     model_dir: Option<&Path>,
     track: &Track,
     opts: GenerateOptions,
+    beat_lock: bool,
     ahead_chunks: usize,
 ) -> anyhow::Result<(String, MotionWorker)> {
     let name = match model_dir {
@@ -248,18 +259,13 @@ pub fn model_worker(
     let dir: Option<PathBuf> = model_dir.map(Path::to_path_buf);
     let features = track.features_flat();
     let frames = track.frames();
+    let beats = beat_lock.then(|| KnownBeats::new(track.beats_s.clone()));
     let job = move |em: &mut Emitter| -> Result<(), JobError> {
         let model = load_model(dir.as_deref()).map_err(|e| JobError(one_line(&e)))?;
         let fail = |e: model::dance::DanceError| JobError(format!("generating: {e}"));
         let mut stream = model.stream(&opts).map_err(fail)?;
+        let mut out = WarpedOutput::new(beats, frames);
         let chunk = FRAMES_PER_TOKEN * FEATURE_DIM;
-        let mut left = frames;
-        let mut send = |em: &mut Emitter, mut out: Vec<f32>| -> Result<(), JobError> {
-            let n = (out.len() / FRAME_DIMS).min(left);
-            out.truncate(n * FRAME_DIMS);
-            left -= n;
-            Ok(em.emit(out)?)
-        };
         for c in features.chunks(chunk) {
             let mut buf = c.to_vec();
             // Pad the last chunk by repeating the last feature frame.
@@ -267,14 +273,58 @@ pub fn model_worker(
                 let last = buf[buf.len() - FEATURE_DIM..].to_vec();
                 buf.extend_from_slice(&last);
             }
-            let out = stream.push(&buf).map_err(fail)?;
-            send(em, out)?;
+            let motion = stream.push(&buf).map_err(fail)?;
+            em.emit(out.push(&motion, false))?;
         }
-        let out = stream.flush().map_err(fail)?;
-        send(em, out)
+        let motion = stream.flush().map_err(fail)?;
+        em.emit(out.push(&motion, true))?;
+        Ok(())
     };
     let worker = MotionWorker::spawn("mathdance-generator", ahead_chunks, job)?;
     Ok((name, worker))
+}
+
+/// Generated frames on their way to the show: passed through, or beat-warped; never more
+/// than the track's `frames`.
+struct WarpedOutput {
+    warp: Option<(BeatWarp, KnownBeats)>,
+    frames: usize,
+    next: usize,
+    frame: [f32; FRAME_DIMS],
+}
+
+impl WarpedOutput {
+    fn new(beats: Option<KnownBeats>, frames: usize) -> Self {
+        Self {
+            warp: beats.map(|b| (BeatWarp::new(WarpConfig::default(), 0.0), b)),
+            frames,
+            next: 0,
+            frame: retarget::Pose::rest().to_frame(),
+        }
+    }
+
+    /// Takes newly generated motion; returns the output frames now final (all the
+    /// rest when `last`).
+    fn push(&mut self, motion: &[f32], last: bool) -> Vec<f32> {
+        let Some((warp, beats)) = &mut self.warp else {
+            let n = (motion.len() / FRAME_DIMS).min(self.frames - self.next);
+            self.next += n;
+            return motion[..n * FRAME_DIMS].to_vec();
+        };
+        warp.push_motion(motion);
+        let mut out = Vec::new();
+        while self.next < self.frames {
+            if warp
+                .sample(self.next, beats, last, &mut self.frame)
+                .is_err()
+            {
+                break;
+            }
+            out.extend_from_slice(&self.frame);
+            self.next += 1;
+        }
+        out
+    }
 }
 
 fn one_line(e: &anyhow::Error) -> String {

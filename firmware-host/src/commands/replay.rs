@@ -65,6 +65,10 @@ pub struct Args {
     pub genre: Option<String>,
     #[command(flatten)]
     pub sampling: super::model_arg::SamplingArgs,
+    /// Play the model's motion as generated, without time-warping its accents onto the
+    /// track's beats (see ARCHITECTURE.md, "Beat lock").
+    #[arg(long)]
+    pub no_beat_lock: bool,
     /// Play no sound; time comes from the system clock.
     #[arg(long)]
     pub no_audio: bool,
@@ -325,6 +329,7 @@ fn motion_worker(
             args.model.as_deref(),
             track,
             args.sampling.options(genre)?,
+            !args.no_beat_lock,
             AHEAD_CHUNKS,
         ),
     }

@@ -28,7 +28,7 @@ use crate::beatlock::{
 };
 use crate::show::{Emitter, JobError};
 use model::dance::{DanceModel, GenerateOptions};
-use model::features::{FeatureExtractor, FeatureFrame, COL_MFCC, FEATURE_DIM};
+use model::features::{FeatureExtractor, FeatureFrame, FEATURE_DIM};
 use model::tokenizer::FRAMES_PER_TOKEN;
 use retarget::motion::Pose;
 use retarget::{FPS, FRAME_DIMS};
@@ -36,8 +36,8 @@ use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-/// `mfcc_0` (mean log10 mel power) below this is silence (≈ −60 dB full scale).
-pub const SILENCE_MFCC0: f32 = -6.0;
+/// Input RMS below this is silence (−50 dB full scale).
+pub const SILENCE_RMS: f32 = 0.003_16;
 /// Onset-tracker confidence under which its beats are not used.
 pub const MIN_BEAT_CONFIDENCE: f32 = 0.1;
 
@@ -321,6 +321,10 @@ fn run_pipeline(
         if let Some(c) = clock {
             c.report(audio_s);
         }
+        if n > 0 {
+            let rms = (samples.iter().map(|x| x * x).sum::<f32>() / n as f32).sqrt();
+            idle.observe(audio_s, rms < SILENCE_RMS);
+        }
         if n == 0 || cfg.max_s.is_some_and(|m| audio_s >= m) {
             ended = true;
             feats.clear();
@@ -338,7 +342,6 @@ fn run_pipeline(
             if f.beat.is_beat && f.beat.last_beat_s.is_finite() {
                 rep.beats += 1;
             }
-            idle.observe(f.end_s(), f.values[COL_MFCC] < SILENCE_MFCC0);
             chunk.extend_from_slice(&f.values);
             if chunk.len() == FRAMES_PER_TOKEN * FEATURE_DIM {
                 let motion = stream
@@ -406,4 +409,132 @@ fn run_pipeline(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::audio::AudioSourceError;
+    use crate::bus::{open_bus, BusSpec};
+    use crate::clock::{Clock, SimClock};
+    use crate::output::OutputConfig;
+    use crate::show::{self, MotionWorker, ShowEnd, ShowParams};
+    use retarget::rig::Rig;
+    use std::time::Duration;
+
+    /// A drum-like input that fails after `fail_after_s` seconds, as an unplugged device.
+    struct Unplugged {
+        t: usize,
+        fail_after: usize,
+    }
+
+    impl AudioSource for Unplugged {
+        fn sample_rate(&self) -> u32 {
+            16_000
+        }
+        fn read(&mut self, out: &mut Vec<f32>) -> Result<usize, AudioSourceError> {
+            if self.t >= self.fail_after {
+                return Err(AudioSourceError::Backend {
+                    device: "test mic".into(),
+                    message: "the device is no longer available".into(),
+                });
+            }
+            for i in 0..160 {
+                let t = (self.t + i) as f32 / 16_000.0;
+                let beat = (t * 2.0).fract();
+                out.push(
+                    0.5 * (-beat * 30.0).exp() * (t * 400.0).sin() + 0.05 * (t * 1300.0).sin(),
+                );
+            }
+            self.t += 160;
+            Ok(160)
+        }
+        fn describe(&self) -> String {
+            "test mic".into()
+        }
+    }
+
+    #[test]
+    fn a_device_that_disappears_stops_the_rig_softly_with_a_clear_message() {
+        let rig = Rig::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../configs/rigs/humanoid20.toml"),
+        )
+        .unwrap();
+        let clock = SimClock::new();
+        let counters = Arc::new(LiveCounters::default());
+        let report = Arc::new(Mutex::new(LiveReport::default()));
+        let job = LiveJob {
+            source: Box::new(Unplugged {
+                t: 0,
+                fail_after: 16_000 * 8,
+            }),
+            load_model: Box::new(|| model::weights::edge_dance_model().map_err(|e| e.to_string())),
+            options: GenerateOptions::default(),
+            config: LiveConfig::for_latency(0.03),
+            clock: None,
+            counters: counters.clone(),
+            report: report.clone(),
+        };
+        let mut worker = MotionWorker::spawn("test-live", 64, move |em| job.run(em)).unwrap();
+        worker.prefetch(1, Duration::from_secs(60)).unwrap();
+        let clock: Arc<dyn Clock> = Arc::new(clock);
+        let bus = open_bus(&BusSpec::parse("sim").unwrap(), &rig, clock.clone()).unwrap();
+        let outcome = show::run(
+            ShowParams {
+                rig,
+                bus,
+                clock,
+                output: OutputConfig::default(),
+                worker,
+                keep_every: 0,
+            },
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(outcome.end, ShowEnd::GenerationFailed);
+        let msg = outcome.generation_error.unwrap().0;
+        assert!(
+            msg.contains("test mic") && msg.contains("no longer available"),
+            "{msg}"
+        );
+        assert!(outcome.report.torque_off, "{}", outcome.report);
+        assert!(
+            outcome.frames_sent > 100,
+            "it danced before the device went away"
+        );
+        let r = report.lock().unwrap();
+        assert!(
+            r.latency.count() > 10 && (r.audio_s - 8.0).abs() < 0.1,
+            "{r:?}"
+        );
+    }
+
+    #[test]
+    fn the_latency_histogram_reports_quantiles_in_constant_memory() {
+        let mut h = LatencyHistogram::default();
+        assert_eq!(h.quantile(0.5), None);
+        for i in 1..=1000 {
+            h.record(f64::from(i) * 1e-5); // 0.01 ms … 10 ms
+        }
+        h.record(5.0); // past the last bin
+        let p50 = h.quantile(0.5).unwrap();
+        assert!((p50 - 0.005).abs() < 2e-4, "{p50}");
+        assert_eq!(h.quantile(1.0), Some(5.0));
+        assert_eq!(h.count(), 1001);
+        assert_eq!(h.bins.len(), LatencyHistogram::BINS);
+    }
+
+    #[test]
+    fn the_delay_is_a_whole_number_of_beats_covering_the_pipeline() {
+        let cfg = LiveConfig::for_latency(0.03);
+        for bpm in [60.0, 96.0, 120.0, 180.0] {
+            let p = 60.0 / bpm;
+            let d = cfg.delay_s(Some(p));
+            let k = d / p;
+            assert!((k - k.round()).abs() < 1e-9, "{bpm}: {d} s is {k} beats");
+            assert!(d >= 16.0 / 30.0 + 0.5, "{bpm}: {d}");
+        }
+        assert!(cfg.delay_s(None) > 1.0);
+    }
 }
