@@ -236,6 +236,9 @@ fn format_table(rows: &[(&str, &MetricsRow)]) -> String {
         out.push_str(&format!("{name:<8}"));
         for v in row.values() {
             match v {
+                // Wide values (a noise row's FIDs) in scientific notation so the
+                // columns stay apart.
+                Some(v) if v.abs() >= 1e6 => out.push_str(&format!("{v:>11.3e}")),
                 Some(v) => out.push_str(&format!("{v:>11.3}")),
                 None => out.push_str(&format!("{:>11}", "-")),
             }
