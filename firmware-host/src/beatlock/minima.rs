@@ -105,7 +105,7 @@ impl MinimaDetector {
     /// The next frame whose smoothed speed can be computed, if any.
     fn next_centre(&self) -> Option<usize> {
         let c = self.last_two.map_or(1, |(_, _, i)| i + 1);
-        (self.speeds.len() > 0 && c + self.radius < self.first_speed + self.speeds.len())
+        (!self.speeds.is_empty() && c + self.radius < self.first_speed + self.speeds.len())
             .then_some(c)
     }
 

@@ -101,10 +101,9 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     // The clock: simulated with --fast, else the audio clock the job drives.
     let sim_clock = args.fast.then(SimClock::new);
     let audio_clock = (!args.fast).then(AudioClock::new);
-    let clock: Arc<dyn Clock> = match (&sim_clock, &audio_clock) {
-        (Some(c), _) => Arc::new(c.clone()),
-        (None, Some(c)) => Arc::new(c.clone()),
-        (None, None) => unreachable!("one of the two clocks exists"),
+    let clock: Arc<dyn Clock> = match &sim_clock {
+        Some(c) => Arc::new(c.clone()),
+        None => Arc::new(audio_clock.clone().unwrap_or_default()),
     };
     let source: Box<dyn AudioSource> = match (file, args.input.as_deref()) {
         (Some(path), _) => {

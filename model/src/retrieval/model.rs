@@ -332,6 +332,9 @@ pub fn save_parts(
     candle_core::safetensors::save(&map, &wpath).map_err(werr)
 }
 
+/// One embedding per row.
+pub type Embeddings = Vec<Vec<f32>>;
+
 /// A trained evaluator ready for inference: embeddings of windows and whole clips.
 #[derive(Debug, Clone)]
 pub struct RetrievalEvaluator {
@@ -476,13 +479,14 @@ impl RetrievalEvaluator {
     }
 
     /// Window embeddings `[n, embed_dim]` of `n` paired windows given as flat arrays
-    /// (`n × window × music_dim` and `n × window × 147`), in batches of `batch`.
+    /// (`n × window × music_dim` and `n × window × 147`), in batches of `batch`:
+    /// (music embeddings, dance embeddings).
     pub fn embed_windows(
         &self,
         music: &[f32],
         dance: &[f32],
         batch: usize,
-    ) -> Result<(Vec<Vec<f32>>, Vec<Vec<f32>>), RetrievalError> {
+    ) -> Result<(Embeddings, Embeddings), RetrievalError> {
         let w = self.config().window_frames;
         let md = self.config().music_dim;
         let n = dance.len() / (w * FRAME_DIMS);
