@@ -281,3 +281,23 @@ fn wav_whose_header_claims_gigabytes_decodes_what_is_there() {
         Err(e) => assert!(e.to_string().contains("liar.wav"), "{e}"),
     }
 }
+
+#[test]
+fn a_prefix_decode_stops_early_and_matches_the_full_decode() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames: Vec<Vec<f32>> = (0..16_000 * 10)
+        .map(|i| vec![(i as f32 * 0.01).sin() * 0.5])
+        .collect();
+    let path = write(dir.path(), "ten.wav", &wav_bytes(16_000, 1, &frames));
+    let full = decode_file(&path).unwrap();
+    let head = model::audio::decode_file_prefix(&path, Some(2.0)).unwrap();
+    // At least what was asked for, and much less than the file (one packet past 2 s).
+    assert!(
+        head.duration_s() >= 2.0 && head.duration_s() < 3.0,
+        "{}",
+        head.duration_s()
+    );
+    assert_eq!(head.samples[..], full.samples[..head.samples.len()]);
+    let all = model::audio::decode_file_prefix(&path, None).unwrap();
+    assert_eq!(all.samples.len(), full.samples.len());
+}

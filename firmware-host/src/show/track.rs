@@ -1,6 +1,6 @@
 //! The music of a show: decoded audio, its 30 fps features and its beat grid.
 
-use model::audio::{decode_file, Audio, AudioError};
+use model::audio::{Audio, AudioError};
 use model::beats::beat_track;
 use model::features::{extract, FeatureError, COL_ONSET, FEATURE_DIM, FEATURE_FPS};
 use model::synth::SynthError;
@@ -73,9 +73,10 @@ pub struct Track {
 }
 
 impl Track {
-    /// Decodes `path`, keeps at most `max_s` seconds, computes features and beats.
+    /// Decodes at most the first `max_s` seconds of `path` (reading no further),
+    /// computes features and beats.
     pub fn load(path: &Path, max_s: Option<f64>) -> Result<Track, TrackError> {
-        let audio = decode_file(path)?;
+        let audio = model::audio::decode_file_prefix(path, max_s)?;
         Self::from_audio(path.display().to_string(), audio, max_s, None)
     }
 

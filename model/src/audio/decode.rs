@@ -20,6 +20,12 @@ pub const MAX_DURATION_S: f64 = 3.0 * 3600.0;
 /// the cut, with a warning in the log; a file that decodes to nothing, is not audio, or
 /// has an unsupported sample rate is an error naming the file.
 pub fn decode_file(path: &Path) -> Result<Audio, AudioError> {
+    decode_file_prefix(path, None)
+}
+
+/// Like [`decode_file`], but stops once `max_s` seconds are decoded (`None`: the whole
+/// file), so a request for the first seconds of a long track reads only those.
+pub fn decode_file_prefix(path: &Path, max_s: Option<f64>) -> Result<Audio, AudioError> {
     let file = std::fs::File::open(path).map_err(|source| AudioError::Io {
         path: path.to_path_buf(),
         source,
@@ -28,19 +34,20 @@ pub fn decode_file(path: &Path) -> Result<Audio, AudioError> {
     if let Some(ext) = path.extension().and_then(|e| e.to_str()) {
         hint.with_extension(ext);
     }
-    decode_source(Box::new(file), hint, path)
+    decode_source(Box::new(file), hint, path, max_s)
 }
 
 /// Decodes audio from any symphonia media source (for example an in-memory
 /// `std::io::Cursor<Vec<u8>>`); `origin` names it in errors.
 pub fn decode_reader(source: Box<dyn MediaSource>, origin: &Path) -> Result<Audio, AudioError> {
-    decode_source(source, Hint::new(), origin)
+    decode_source(source, Hint::new(), origin, None)
 }
 
 fn decode_source(
     source: Box<dyn MediaSource>,
     hint: Hint,
     path: &Path,
+    max_s: Option<f64>,
 ) -> Result<Audio, AudioError> {
     let mss = MediaSourceStream::new(source, Default::default());
     let mut format = symphonia::default::get_probe()
@@ -150,6 +157,9 @@ fn decode_source(
                 .chunks_exact(channels)
                 .map(|frame| frame.iter().sum::<f32>() * scale),
         );
+        if max_s.is_some_and(|m| decoded_s(&mono, rate) >= m) {
+            break;
+        }
         if let Some(r) = rate {
             if mono.len() as f64 > MAX_DURATION_S * f64::from(r) {
                 return Err(AudioError::TooLong {
