@@ -19,6 +19,7 @@ pub struct CpalInput {
     consumer: HeapCons<f32>,
     scratch: Vec<f32>,
     overruns: Arc<AtomicU64>,
+    captured: Arc<AtomicU64>,
     failed: Arc<AtomicBool>,
     // Kept alive: dropping the stream stops capture.
     _stream: cpal::Stream,
@@ -28,6 +29,8 @@ struct Capture {
     producer: HeapProd<f32>,
     channels: usize,
     overruns: Arc<AtomicU64>,
+    /// Frames delivered by the device so far (kept or dropped): the audio clock.
+    captured: Arc<AtomicU64>,
 }
 
 impl Capture {
@@ -46,6 +49,8 @@ impl Capture {
         if dropped > 0 {
             self.overruns.fetch_add(dropped, Ordering::Relaxed);
         }
+        self.captured
+            .fetch_add((data.len() / self.channels) as u64, Ordering::Release);
     }
 }
 
@@ -70,10 +75,12 @@ impl CpalInput {
         let (producer, consumer) = HeapRb::<f32>::new(capacity).split();
         let overruns = Arc::new(AtomicU64::new(0));
         let failed = Arc::new(AtomicBool::new(false));
+        let captured = Arc::new(AtomicU64::new(0));
         let mut capture = Capture {
             producer,
             channels,
             overruns: overruns.clone(),
+            captured: captured.clone(),
         };
         let failed_cb = failed.clone();
         let on_error = move |err: cpal::Error| {
@@ -122,6 +129,7 @@ impl CpalInput {
             consumer,
             scratch: vec![0.0; 4096],
             overruns,
+            captured,
             failed,
             _stream: stream,
         })
@@ -159,6 +167,10 @@ impl AudioSource for CpalInput {
 
     fn overruns(&self) -> u64 {
         self.overruns.load(Ordering::Relaxed)
+    }
+
+    fn captured_s(&self) -> f64 {
+        self.captured.load(Ordering::Acquire) as f64 / f64::from(self.sample_rate)
     }
 
     fn describe(&self) -> String {

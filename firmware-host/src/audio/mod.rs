@@ -58,6 +58,12 @@ pub trait AudioSource: Send {
     fn overruns(&self) -> u64 {
         0
     }
+    /// Audio time of the newest sample the source has delivered, read or not, seconds:
+    /// what is being heard now, so a reader that falls behind does not slow the show's
+    /// clock. `NaN` (the default): unknown, use what was read.
+    fn captured_s(&self) -> f64 {
+        f64::NAN
+    }
     /// What this source is, for logs.
     fn describe(&self) -> String;
 }

@@ -318,8 +318,16 @@ fn run_pipeline(
         counters
             .overruns
             .store(source.overruns(), Ordering::Relaxed);
+        // What is being heard now (the device's count), which may be ahead of what was
+        // read when this thread falls behind: the clock and the deadlines follow it.
+        let heard = source.captured_s();
+        let now_s = if heard.is_finite() {
+            heard.max(audio_s)
+        } else {
+            audio_s
+        };
         if let Some(c) = clock {
-            c.report(audio_s);
+            c.report(now_s);
         }
         if n > 0 {
             let rms = (samples.iter().map(|x| x * x).sum::<f32>() / n as f32).sqrt();
@@ -371,7 +379,7 @@ fn run_pipeline(
         let last = if ended {
             ((audio_s + delay) * fps).floor() as usize
         } else {
-            ((audio_s + cfg.lead_s) * fps).floor() as usize
+            ((now_s + cfg.lead_s) * fps).floor() as usize
         };
         out.clear();
         while next_out <= last || !ended && next_out <= last + FRAMES_PER_TOKEN {
