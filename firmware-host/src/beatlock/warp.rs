@@ -86,7 +86,7 @@ impl Default for WarpConfig {
             search_beats: 0.4,
             drift_gain: 0.3,
             free_step_s: 0.5,
-            pulse: 0.6,
+            pulse: 0.8,
         }
     }
 }
