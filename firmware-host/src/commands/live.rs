@@ -1,16 +1,17 @@
 //! `mathdance live`: dance to music heard now, from a microphone or a file paced in real
 //! time, locked to the beat (see `firmware_host::live` and ARCHITECTURE.md, "Beat lock").
 
-use super::model_arg::{parse_genre, rig_or_default, timestamped_dir, SamplingArgs};
-use super::{Exit, EXIT_FAULT, EXIT_INTERRUPTED};
+use super::model_arg::{
+    file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, SamplingArgs,
+};
 use anyhow::{bail, Context as _};
 use firmware_host::audio::{AudioSource, CpalInput, FileSource};
 use firmware_host::bus::{open_bus, BusSpec};
 use firmware_host::clock::{Clock, SimClock};
 use firmware_host::live::{AudioClock, LiveConfig, LiveCounters, LiveJob, LiveReport};
-use firmware_host::output::{EndReason, OutputConfig};
+use firmware_host::output::OutputConfig;
 use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
-use firmware_host::show::{self, MotionWorker, ShowEnd, ShowParams, ShowProgress};
+use firmware_host::show::{self, MotionWorker, ShowParams, ShowProgress};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use retarget::FRAME_DIMS;
 use std::path::{Path, PathBuf};
@@ -58,6 +59,11 @@ pub struct Args {
     /// sim): the same causal pipeline, for tests and long soak runs.
     #[arg(long)]
     pub fast: bool,
+    /// Compute threads of the model (default 1: one thread gives the lowest latency —
+    /// p99 4.3 ms against 46 ms with two on the 2-core box — and the edge model gains
+    /// nothing from more).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
     /// Output loop rate, Hz (1..=200).
     #[arg(long, default_value_t = 50.0)]
     pub rate: f64,
@@ -86,6 +92,11 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             bail!("--duration {d}: must be a positive number of seconds");
         }
     }
+    if args.threads == 0 {
+        bail!("--threads must be at least 1");
+    }
+    // candle sizes its thread pools from this variable; set before any compute runs.
+    std::env::set_var("RAYON_NUM_THREADS", args.threads.to_string());
     let spec = BusSpec::parse(&args.bus)?;
     let file = args.input.as_deref().and_then(|i| i.strip_prefix("file:"));
     if args.fast && (file.is_none() || !matches!(spec, BusSpec::Sim { .. })) {
@@ -142,14 +153,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         .prefetch(1, Duration::from_secs(120))
         .map_err(|e| anyhow::anyhow!("live input: {e}"))?;
 
-    let out_dir = match &args.out_dir {
-        Some(d) => {
-            std::fs::create_dir_all(d)
-                .with_context(|| format!("{}: cannot create the output folder", d.display()))?;
-            d.clone()
-        }
-        None => timestamped_dir(Path::new("out"), "live")?,
-    };
+    let out_dir = out_dir_or_new(args.out_dir.as_deref(), "live")?;
     let log_path = args
         .log
         .clone()
@@ -227,32 +231,8 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         out_dir.display()
     );
 
-    match outcome.end {
-        ShowEnd::Finished if matches!(r.end, EndReason::StreamEnded) => Ok(()),
-        ShowEnd::Finished | ShowEnd::LoopEnded => Err(Exit::new(
-            EXIT_FAULT,
-            format!("the show ended early: {}; the rig was eased to rest", r.end),
-        )
-        .into()),
-        ShowEnd::Interrupted => Err(Exit::new(
-            EXIT_INTERRUPTED,
-            "interrupted: the rig eased to rest".to_string(),
-        )
-        .into()),
-        ShowEnd::GenerationFailed => Err(Exit::new(
-            EXIT_FAULT,
-            format!(
-                "live input stopped: {}; the rig was eased to rest",
-                outcome
-                    .generation_error
-                    .map(|e| e.0)
-                    .unwrap_or_else(|| "unknown error".into())
-            ),
-        )
-        .into()),
-    }
+    show_result(&outcome, "live input stopped")
 }
-
 fn status_bar(hidden: bool) -> ProgressBar {
     let target = if hidden {
         ProgressDrawTarget::hidden()
@@ -290,10 +270,4 @@ fn status_message(p: &ShowProgress, c: &LiveCounters) -> String {
         c.late_frames.load(Ordering::Relaxed),
         p.stats.faults(),
     )
-}
-
-fn file_name(p: &Path) -> String {
-    p.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| p.display().to_string())
 }

@@ -1,7 +1,10 @@
 //! Arguments shared by `replay` and `generate`: the rig (embedded default), the genre,
 //! token sampling, and where output folders go.
 
+use super::{Exit, EXIT_FAULT, EXIT_INTERRUPTED};
 use anyhow::{bail, Context as _};
+use firmware_host::output::EndReason;
+use firmware_host::show::{ShowEnd, ShowOutcome};
 use retarget::rig::Rig;
 use std::path::{Path, PathBuf};
 
@@ -172,5 +175,59 @@ impl SamplingArgs {
             sampling,
             seed: self.seed,
         })
+    }
+}
+
+/// `--out-dir DIR` (created) if given, else a fresh `out/<prefix>-<UTC time>/`.
+pub fn out_dir_or_new(dir: Option<&Path>, prefix: &str) -> anyhow::Result<PathBuf> {
+    match dir {
+        Some(d) => {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("{}: cannot create the output folder", d.display()))?;
+            Ok(d.to_path_buf())
+        }
+        None => timestamped_dir(Path::new("out"), prefix),
+    }
+}
+
+/// The last component of `p`, for "wrote a, b, c in DIR" messages.
+pub fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+/// How a show's ending maps onto the process result (see the exit codes in `--help`):
+/// `Ok` only when the motion ran to its end and the loop ended with it; `failed` names
+/// what a generation error came from (e.g. "the default model failed").
+pub fn show_result(outcome: &ShowOutcome, failed: &str) -> anyhow::Result<()> {
+    let r = &outcome.report;
+    match outcome.end {
+        ShowEnd::Finished if matches!(r.end, EndReason::StreamEnded) => Ok(()),
+        ShowEnd::Finished | ShowEnd::LoopEnded => Err(Exit::new(
+            EXIT_FAULT,
+            format!("the show ended early: {}; the rig was eased to rest", r.end),
+        )
+        .into()),
+        ShowEnd::Interrupted => Err(Exit::new(
+            EXIT_INTERRUPTED,
+            format!(
+                "interrupted: the rig eased to rest, torque {}",
+                if r.torque_off { "off" } else { "state unknown" }
+            ),
+        )
+        .into()),
+        ShowEnd::GenerationFailed => Err(Exit::new(
+            EXIT_FAULT,
+            format!(
+                "{failed}: {}; the rig was eased to rest",
+                outcome
+                    .generation_error
+                    .as_ref()
+                    .map(|e| e.0.as_str())
+                    .unwrap_or("unknown error")
+            ),
+        )
+        .into()),
     }
 }

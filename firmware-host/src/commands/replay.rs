@@ -8,15 +8,14 @@
 //! (`--no-audio`, or no output device), or simulated time (`--fast`). Whatever ends the
 //! show — the track's end, Ctrl-C, an error — the rig eases to rest and torque goes off.
 
-use super::model_arg::{parse_genre, rig_or_default, timestamped_dir};
-use super::{Exit, EXIT_FAULT, EXIT_INTERRUPTED};
+use super::model_arg::{file_name, out_dir_or_new, parse_genre, rig_or_default, show_result};
 use anyhow::{bail, Context as _};
 use firmware_host::audio::Playback;
 use firmware_host::bus::{open_bus, BusSpec};
 use firmware_host::clock::{Clock, SimClock, SystemClock};
-use firmware_host::output::{EndReason, OutputConfig};
+use firmware_host::output::OutputConfig;
 use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
-use firmware_host::show::{self, clip_job, MotionWorker, ShowEnd, ShowParams, Track};
+use firmware_host::show::{self, clip_job, MotionWorker, ShowParams, Track};
 use firmware_host::status::StatusLine;
 use retarget::{FPS, FRAME_DIMS};
 use std::path::{Path, PathBuf};
@@ -125,14 +124,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         None => Track::bundled(args.duration)?,
     };
     let (job_name, worker) = motion_worker(&args, &track, genre)?;
-    let out_dir = match &args.out_dir {
-        Some(d) => {
-            std::fs::create_dir_all(d)
-                .with_context(|| format!("{}: cannot create the output folder", d.display()))?;
-            d.clone()
-        }
-        None => timestamped_dir(Path::new("out"), "replay")?,
-    };
+    let out_dir = out_dir_or_new(args.out_dir.as_deref(), "replay")?;
     let log_path = args
         .log
         .clone()
@@ -261,39 +253,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         out_dir.display()
     );
 
-    match outcome.end {
-        ShowEnd::Finished if matches!(r.end, EndReason::StreamEnded) => Ok(()),
-        ShowEnd::Finished | ShowEnd::LoopEnded => Err(Exit::new(
-            EXIT_FAULT,
-            format!("the show ended early: {}; the rig was eased to rest", r.end),
-        )
-        .into()),
-        ShowEnd::Interrupted => Err(Exit::new(
-            EXIT_INTERRUPTED,
-            format!(
-                "interrupted: the rig eased to rest, torque {}",
-                if r.torque_off { "off" } else { "state unknown" }
-            ),
-        )
-        .into()),
-        ShowEnd::GenerationFailed => Err(Exit::new(
-            EXIT_FAULT,
-            format!(
-                "{job_name} failed: {}; the rig was eased to rest",
-                outcome
-                    .generation_error
-                    .map(|e| e.0)
-                    .unwrap_or_else(|| "unknown error".into())
-            ),
-        )
-        .into()),
-    }
-}
-
-fn file_name(p: &Path) -> String {
-    p.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| p.display().to_string())
+    show_result(&outcome, &format!("{job_name} failed"))
 }
 
 /// The motion for the show, on its worker thread, and what it is called.

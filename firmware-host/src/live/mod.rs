@@ -26,6 +26,7 @@ use crate::audio::AudioSource;
 use crate::beatlock::{
     BeatGrid, BeatWarp, IdleBlend, IdleConfig, IdleState, WarpConfig, WarpStats,
 };
+use crate::output::TimingHistogram;
 use crate::show::{Emitter, JobError};
 use model::dance::{DanceModel, GenerateOptions};
 use model::features::{FeatureExtractor, FeatureFrame, FEATURE_DIM};
@@ -102,11 +103,11 @@ pub struct LiveCounters {
 }
 
 /// What the live job measured, filled in when it ends.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct LiveReport {
     /// Processing latency per token: from the read that completed the token's music to
     /// its frames being in the warp (features, generator step, decoder).
-    pub latency: LatencyHistogram,
+    pub latency: TimingHistogram,
     /// The time warp's counters.
     pub warp: WarpStats,
     /// Audio consumed, seconds.
@@ -119,67 +120,17 @@ pub struct LiveReport {
     pub beats: u64,
 }
 
-/// A fixed-size latency histogram (0.1 ms bins up to 200 ms): constant memory however
-/// long the run.
-#[derive(Debug, Clone)]
-pub struct LatencyHistogram {
-    bins: Vec<u32>,
-    over: u64,
-    count: u64,
-    max_s: f64,
-}
-
-impl Default for LatencyHistogram {
+impl Default for LiveReport {
     fn default() -> Self {
         Self {
-            bins: vec![0; Self::BINS],
-            over: 0,
-            count: 0,
-            max_s: 0.0,
+            // 0.1 ms bins up to 200 ms: constant memory however long the run.
+            latency: TimingHistogram::new(1e-4, 2000),
+            warp: WarpStats::default(),
+            audio_s: 0.0,
+            frames: 0,
+            delay_s: 0.0,
+            beats: 0,
         }
-    }
-}
-
-impl LatencyHistogram {
-    const BIN_S: f64 = 1e-4;
-    const BINS: usize = 2000;
-
-    /// Adds one measurement, seconds.
-    pub fn record(&mut self, s: f64) {
-        let s = s.max(0.0);
-        self.count += 1;
-        self.max_s = self.max_s.max(s);
-        match self.bins.get_mut((s / Self::BIN_S) as usize) {
-            Some(b) => *b = b.saturating_add(1),
-            None => self.over += 1,
-        }
-    }
-
-    /// Measurements so far.
-    pub fn count(&self) -> u64 {
-        self.count
-    }
-
-    /// The largest measurement, seconds.
-    pub fn max_s(&self) -> f64 {
-        self.max_s
-    }
-
-    /// The `q` quantile (upper edge of its bin), seconds; `None` when empty. Values past
-    /// the last bin report the maximum.
-    pub fn quantile(&self, q: f64) -> Option<f64> {
-        if self.count == 0 {
-            return None;
-        }
-        let rank = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
-        let mut seen = 0u64;
-        for (i, &b) in self.bins.iter().enumerate() {
-            seen += u64::from(b);
-            if seen >= rank {
-                return Some((i + 1) as f64 * Self::BIN_S);
-            }
-        }
-        Some(self.max_s)
     }
 }
 
@@ -516,21 +467,6 @@ mod tests {
             r.latency.count() > 10 && (r.audio_s - 8.0).abs() < 0.1,
             "{r:?}"
         );
-    }
-
-    #[test]
-    fn the_latency_histogram_reports_quantiles_in_constant_memory() {
-        let mut h = LatencyHistogram::default();
-        assert_eq!(h.quantile(0.5), None);
-        for i in 1..=1000 {
-            h.record(f64::from(i) * 1e-5); // 0.01 ms … 10 ms
-        }
-        h.record(5.0); // past the last bin
-        let p50 = h.quantile(0.5).unwrap();
-        assert!((p50 - 0.005).abs() < 2e-4, "{p50}");
-        assert_eq!(h.quantile(1.0), Some(5.0));
-        assert_eq!(h.count(), 1001);
-        assert_eq!(h.bins.len(), LatencyHistogram::BINS);
     }
 
     #[test]
