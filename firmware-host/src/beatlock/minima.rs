@@ -50,11 +50,6 @@ impl MinimaDetector {
         }
     }
 
-    /// Frames of delay before a minimum is known (2σ + 1).
-    pub fn delay_frames(&self) -> usize {
-        self.radius + 1
-    }
-
     /// Frames pushed so far.
     pub fn frames(&self) -> usize {
         self.frames

@@ -138,8 +138,8 @@ pub struct BeatWarp {
 }
 
 impl BeatWarp {
-    /// A warp whose output frame `start_out` shows motion frame 0, nominal delay
-    /// `delay_s` (output − motion).
+    /// A warp whose output frame `delay_s · fps` shows motion frame 0 (earlier output
+    /// frames are left to the caller), nominal delay `delay_s` (output − motion).
     pub fn new(cfg: WarpConfig, delay_s: f64) -> Self {
         let delay_frames = delay_s * cfg.fps;
         Self {
@@ -161,18 +161,6 @@ impl BeatWarp {
     /// What the warp did so far.
     pub fn stats(&self) -> WarpStats {
         self.stats
-    }
-
-    /// Output frame at which the motion starts (the nominal delay at the start).
-    pub fn start_out(&self) -> f64 {
-        self.anchor
-            .out
-            .min(self.next.map_or(f64::INFINITY, |n| n.out))
-    }
-
-    /// Motion frames pushed so far.
-    pub fn motion_frames(&self) -> usize {
-        self.minima.frames()
     }
 
     /// Sets the nominal delay (e.g. a whole number of beats for the current tempo); the
