@@ -2,7 +2,7 @@
 //! time, locked to the beat (see `firmware_host::live` and ARCHITECTURE.md, "Beat lock").
 
 use super::model_arg::{
-    file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, SamplingArgs,
+    file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
 };
 use anyhow::{bail, Context as _};
 use firmware_host::audio::{AudioSource, CpalInput, FileSource};
@@ -37,21 +37,8 @@ pub struct Args {
     /// input), or file:PATH to feed a recorded file through the same real-time path.
     #[arg(long)]
     pub input: Option<String>,
-    /// Rig file (`.toml`). Default: the embedded configs/rigs/humanoid20.toml.
-    #[arg(long)]
-    pub rig: Option<String>,
-    /// Bus spec: sim[@BAUD][+FAULTS], dxl:PORT[@BAUD], sim:PATH[@BAUD], maestro:PORT,
-    /// ssc32:PORT.
-    #[arg(long, default_value = "sim")]
-    pub bus: String,
-    /// Model folder (default: the embedded edge model).
-    #[arg(long)]
-    pub model: Option<PathBuf>,
-    /// Genre to dance in: id 0..=15 or a FineDance genre name (default: from the music).
-    #[arg(long)]
-    pub genre: Option<String>,
     #[command(flatten)]
-    pub sampling: SamplingArgs,
+    pub dance: DanceArgs,
     /// Stop after this many seconds of audio.
     #[arg(long)]
     pub duration: Option<f64>,
@@ -97,16 +84,16 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     }
     // candle sizes its thread pools from this variable; set before any compute runs.
     std::env::set_var("RAYON_NUM_THREADS", args.threads.to_string());
-    let spec = BusSpec::parse(&args.bus)?;
+    let spec = BusSpec::parse(&args.dance.bus)?;
     let file = args.input.as_deref().and_then(|i| i.strip_prefix("file:"));
     if args.fast && (file.is_none() || !matches!(spec, BusSpec::Sim { .. })) {
         bail!("--fast (simulated time) needs --input file:PATH and --bus sim");
     }
-    let rig = rig_or_default(args.rig.as_deref())?;
+    let rig = rig_or_default(args.dance.rig.as_deref())?;
     rig.check_retargetable()
         .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
-    let genre = args.genre.as_deref().map(parse_genre).transpose()?;
-    let options = args.sampling.options(genre)?;
+    let genre = args.dance.genre.as_deref().map(parse_genre).transpose()?;
+    let options = args.dance.sampling.options(genre)?;
     let stop = firmware_host::signals::stop_flag()?;
 
     // The clock: simulated with --fast, else the audio clock the job drives.
@@ -135,7 +122,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     cfg.max_s = args.duration;
     let counters = Arc::new(LiveCounters::default());
     let report = Arc::new(Mutex::new(LiveReport::default()));
-    let model_dir = args.model.clone();
+    let model_dir = args.dance.model.clone();
     let job = LiveJob {
         source,
         load_model: Box::new(move || {

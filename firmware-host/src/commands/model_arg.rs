@@ -231,3 +231,26 @@ pub fn show_result(outcome: &ShowOutcome, failed: &str) -> anyhow::Result<()> {
         .into()),
     }
 }
+
+/// What a show dances with, shared by `replay` and `live`: the rig, the bus, the model, the
+/// genre and the token sampling.
+#[derive(clap::Args, Debug)]
+pub struct DanceArgs {
+    /// Rig file (`.toml`). Default: the embedded configs/rigs/humanoid20.toml.
+    #[arg(long)]
+    pub rig: Option<String>,
+    /// Bus spec: sim[@BAUD][+FAULTS] (in-process simulated servos), dxl:PORT[@BAUD],
+    /// sim:PATH[@BAUD], maestro:PORT, ssc32:PORT.
+    #[arg(long, default_value = "sim")]
+    pub bus: String,
+    /// Model folder (tokenizer.toml, norm.json, tokenizer.safetensors, generator.toml,
+    /// generator.safetensors or .gguf). Default: the embedded edge model.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Genre to dance in: id 0..=15 or a FineDance genre name (default: let the model
+    /// choose from the music).
+    #[arg(long)]
+    pub genre: Option<String>,
+    #[command(flatten)]
+    pub sampling: SamplingArgs,
+}

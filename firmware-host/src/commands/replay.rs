@@ -8,7 +8,9 @@
 //! (`--no-audio`, or no output device), or simulated time (`--fast`). Whatever ends the
 //! show — the track's end, Ctrl-C, an error — the rig eases to rest and torque goes off.
 
-use super::model_arg::{file_name, out_dir_or_new, parse_genre, rig_or_default, show_result};
+use super::model_arg::{
+    file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
+};
 use anyhow::{bail, Context as _};
 use firmware_host::audio::Playback;
 use firmware_host::bus::{open_bus, BusSpec};
@@ -42,28 +44,13 @@ pub struct Args {
     /// Audio file (WAV, MP3, OGG Vorbis, FLAC). Default: the bundled track, synthesised
     /// at run time (procedural Hip-hop, seed 0, 30 s).
     pub audio: Option<PathBuf>,
-    /// Rig file (`.toml`). Default: the embedded configs/rigs/humanoid20.toml.
-    #[arg(long)]
-    pub rig: Option<String>,
-    /// Bus spec: sim[@BAUD][+FAULTS] (in-process simulated servos), dxl:PORT[@BAUD],
-    /// sim:PATH[@BAUD], maestro:PORT, ssc32:PORT.
-    #[arg(long, default_value = "sim")]
-    pub bus: String,
-    /// Model folder (tokenizer.toml, norm.json, tokenizer.safetensors, generator.toml,
-    /// generator.safetensors or .gguf). Default: the embedded edge model.
-    #[arg(long)]
-    pub model: Option<PathBuf>,
+    #[command(flatten)]
+    pub dance: DanceArgs,
     /// Dance this motion instead of generating one: a motion file (.npy, .npz, .bvh,
     /// e.g. from `mathdance generate`), or `bundled` for the bundled track's own
     /// procedural reference choreography.
     #[arg(long)]
     pub motion: Option<String>,
-    /// Genre to dance in: id 0..=15 or a FineDance genre name (default: let the model
-    /// choose from the music).
-    #[arg(long)]
-    pub genre: Option<String>,
-    #[command(flatten)]
-    pub sampling: super::model_arg::SamplingArgs,
     /// Play the model's motion as generated, without time-warping its accents onto the
     /// track's beats (see ARCHITECTURE.md, "Beat lock").
     #[arg(long)]
@@ -111,14 +98,14 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             bail!("--duration {d}: must be a positive number of seconds");
         }
     }
-    let spec = BusSpec::parse(&args.bus)?;
+    let spec = BusSpec::parse(&args.dance.bus)?;
     if args.fast && !matches!(spec, BusSpec::Sim { .. }) {
         bail!("--fast (simulated time) only works with --bus sim, not `{spec}`");
     }
-    let rig = rig_or_default(args.rig.as_deref())?;
+    let rig = rig_or_default(args.dance.rig.as_deref())?;
     rig.check_retargetable()
         .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
-    let genre = args.genre.as_deref().map(parse_genre).transpose()?;
+    let genre = args.dance.genre.as_deref().map(parse_genre).transpose()?;
     let track = match &args.audio {
         Some(path) => Track::load(path, args.duration)?,
         None => Track::bundled(args.duration)?,
@@ -286,9 +273,9 @@ fn motion_worker(
             Ok((path.display().to_string(), w))
         }
         None => super::generate::model_worker(
-            args.model.as_deref(),
+            args.dance.model.as_deref(),
             track,
-            args.sampling.options(genre)?,
+            args.dance.sampling.options(genre)?,
             !args.no_beat_lock,
             AHEAD_CHUNKS,
         ),
