@@ -14,6 +14,14 @@ use crate::output::LoopPhase;
 use crate::show::ShowProgress;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+/// "err max 4.1° mean 1.2°" (or "err -" before any reading), for status lines.
+pub fn tracking_error_text(stats: &crate::show::StatsSnapshot) -> String {
+    match stats.tracking_max_mean() {
+        Some((max, mean)) => format!("err max {max:.1}° mean {mean:.1}°"),
+        None => "err -".to_string(),
+    }
+}
+
 /// A beat lights the flash for this long, seconds.
 const FLASH_S: f64 = 0.12;
 
@@ -61,10 +69,7 @@ impl StatusLine {
         } else {
             "○"
         };
-        let err = match p.stats.tracking_max_mean() {
-            Some((max, mean)) => format!("err max {max:.1}° mean {mean:.1}°"),
-            None => "err -".to_string(),
-        };
+        let err = tracking_error_text(&p.stats);
         format!(
             "{t:6.1}/{:.1} s  {:.1} BPM {flash}  {err}  faults {}  {}",
             self.duration_s,

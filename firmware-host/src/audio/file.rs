@@ -80,15 +80,15 @@ impl AudioSource for FileSource {
         Ok(n)
     }
 
-    fn captured_s(&self) -> f64 {
+    fn captured_s(&self) -> Option<f64> {
         let rate = f64::from(self.audio.sample_rate);
-        match &self.pacing {
+        Some(match &self.pacing {
             // Paced: what a microphone would have delivered by now.
             Some((clock, start)) => {
                 (clock.now_s() - start).clamp(0.0, self.audio.samples.len() as f64 / rate)
             }
             None => self.pos as f64 / rate,
-        }
+        })
     }
 
     fn describe(&self) -> String {

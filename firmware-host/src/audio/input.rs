@@ -169,8 +169,8 @@ impl AudioSource for CpalInput {
         self.overruns.load(Ordering::Relaxed)
     }
 
-    fn captured_s(&self) -> f64 {
-        self.captured.load(Ordering::Acquire) as f64 / f64::from(self.sample_rate)
+    fn captured_s(&self) -> Option<f64> {
+        Some(self.captured.load(Ordering::Acquire) as f64 / f64::from(self.sample_rate))
     }
 
     fn describe(&self) -> String {

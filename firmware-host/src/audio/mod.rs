@@ -60,9 +60,9 @@ pub trait AudioSource: Send {
     }
     /// Audio time of the newest sample the source has delivered, read or not, seconds:
     /// what is being heard now, so a reader that falls behind does not slow the show's
-    /// clock. `NaN` (the default): unknown, use what was read.
-    fn captured_s(&self) -> f64 {
-        f64::NAN
+    /// clock. `None` (the default): unknown; what was read is all there is.
+    fn captured_s(&self) -> Option<f64> {
+        None
     }
     /// What this source is, for logs.
     fn describe(&self) -> String;

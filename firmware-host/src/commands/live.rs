@@ -241,10 +241,7 @@ fn status_message(p: &ShowProgress, c: &LiveCounters) -> String {
         1 => "idle",
         _ => "resting",
     };
-    let err = match p.stats.tracking_max_mean() {
-        Some((max, mean)) => format!("err max {max:.1}° mean {mean:.1}°"),
-        None => "err -".to_string(),
-    };
+    let err = firmware_host::status::tracking_error_text(&p.stats);
     format!(
         "{:7.1} s  {}  {state}  tokens {}  late {}  {err}  faults {}",
         p.clock_s,

@@ -82,7 +82,8 @@ impl LiveConfig {
                 let need = pipeline_s + (1.0 + self.warp.search_beats) * p;
                 (need / p).ceil() * p
             }
-            _ => pipeline_s + 1.4 * 0.5,
+            // No tempo yet: as for 120 BPM.
+            _ => pipeline_s + (1.0 + self.warp.search_beats) * 0.5,
         }
     }
 }
@@ -271,12 +272,9 @@ fn run_pipeline(
             .store(source.overruns(), Ordering::Relaxed);
         // What is being heard now (the device's count), which may be ahead of what was
         // read when this thread falls behind: the clock and the deadlines follow it.
-        let heard = source.captured_s();
-        let now_s = if heard.is_finite() {
-            heard.max(audio_s)
-        } else {
-            audio_s
-        };
+        let now_s = source
+            .captured_s()
+            .map_or(audio_s, |heard| heard.max(audio_s));
         if let Some(c) = clock {
             c.report(now_s);
         }
