@@ -36,8 +36,8 @@ use retarget::motion::{Motion, FPS, FRAME_DIMS};
 use retarget::skeleton::Skeleton;
 
 use crate::generator::{
-    GenState, Generator, GeneratorConfig, GeneratorError, Sampling, GENERATOR_CONFIG_FILE,
-    GENERATOR_GGUF_FILE, GENERATOR_WEIGHTS_FILE,
+    GenState, Generator, GeneratorConfig, GeneratorError, Sampling, TokenPicker,
+    GENERATOR_CONFIG_FILE, GENERATOR_GGUF_FILE, GENERATOR_WEIGHTS_FILE,
 };
 use crate::tokenizer::{
     PoseNorm, Tokenizer, TokenizerConfig, TokenizerError, TokenizerModel, CONFIG_FILE,
@@ -95,6 +95,9 @@ pub enum DanceError {
 
 type Result<T> = std::result::Result<T, DanceError>;
 
+/// Default longest run of one token (4 tokens = 1.07 s of one pose).
+pub const DEFAULT_MAX_REPEAT: usize = 4;
+
 /// How to generate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GenerateOptions {
@@ -104,10 +107,14 @@ pub struct GenerateOptions {
     pub sampling: Sampling,
     /// Seed of the sampling RNG: same seed, options and music → same motion.
     pub seed: u64,
+    /// Longest run of one token per body branch before it is excluded from the next
+    /// pick (see [`crate::generator::TokenPicker`]); 0 allows any run.
+    pub max_repeat: usize,
 }
 
 impl Default for GenerateOptions {
-    /// No genre, top-k 10 at temperature 1, seed 0.
+    /// No genre, top-k 10 at temperature 1, seed 0, runs of at most
+    /// [`DEFAULT_MAX_REPEAT`] tokens.
     fn default() -> Self {
         Self {
             genre: None,
@@ -116,6 +123,7 @@ impl Default for GenerateOptions {
                 temperature: 1.0,
             },
             seed: 0,
+            max_repeat: DEFAULT_MAX_REPEAT,
         }
     }
 }
@@ -408,7 +416,14 @@ impl DanceModel {
         let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
         let pairs = self
             .generator
-            .generate(&music, opts.genre, self.start, opts.sampling, &mut rng)
+            .generate(
+                &music,
+                opts.genre,
+                self.start,
+                opts.sampling,
+                opts.max_repeat,
+                &mut rng,
+            )
             .map_err(|e| self.gen_err(e))?;
         let (up, lo): (Vec<u16>, Vec<u16>) = pairs
             .iter()
@@ -439,13 +454,12 @@ impl DanceModel {
             model: self,
             state,
             rng: ChaCha8Rng::seed_from_u64(opts.seed),
-            sampling: opts.sampling,
+            picker: TokenPicker::new(opts.sampling, opts.max_repeat, self.start),
             prev: self.start,
             upper: Vec::new(),
             lower: Vec::new(),
             offset: 0,
             emitted: 0,
-            scratch: Vec::new(),
         })
     }
 }
@@ -476,7 +490,7 @@ pub struct DanceStream<'m> {
     model: &'m DanceModel,
     state: GenState,
     rng: ChaCha8Rng,
-    sampling: Sampling,
+    picker: TokenPicker,
     prev: (u32, u32),
     /// The retained tokens; `upper[0]` is token number `offset`.
     upper: Vec<u16>,
@@ -484,7 +498,6 @@ pub struct DanceStream<'m> {
     offset: usize,
     /// Tokens whose frames have been emitted.
     emitted: usize,
-    scratch: Vec<(f32, usize)>,
 }
 
 impl DanceStream<'_> {
@@ -518,13 +531,10 @@ impl DanceStream<'_> {
         let logits = g
             .step(&mut self.state, self.prev.0, self.prev.1, music_chunk)
             .map_err(|e| self.model.gen_err(e))?;
-        let sample = |half: &[f32], rng: &mut ChaCha8Rng, s: &mut Vec<(f32, usize)>| {
-            crate::generator::sample(half, self.sampling, rng, s)
-        };
-        let up = sample(&logits[..c], &mut self.rng, &mut self.scratch)
-            .map_err(|e| self.model.gen_err(e))? as u32;
-        let lo = sample(&logits[c..], &mut self.rng, &mut self.scratch)
-            .map_err(|e| self.model.gen_err(e))? as u32;
+        let (up, lo) = self
+            .picker
+            .pick(logits, c, &mut self.rng)
+            .map_err(|e| self.model.gen_err(e))?;
         self.prev = (up, lo);
         self.upper.push(up as u16); // < codebook_size, which fits u16
         self.lower.push(lo as u16);
@@ -637,6 +647,7 @@ pub(crate) mod tests {
                     genre: Some(4),
                     sampling: Sampling::Greedy,
                     seed: 0,
+                    max_repeat: 0,
                 },
             )
             .unwrap();

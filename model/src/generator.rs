@@ -1000,13 +1000,16 @@ impl Generator {
     /// [`Self::step`]: `music` holds `n · frames_per_token · feature_dim` numbers (chunk i
     /// is the music of generated token i + 1), `first` is the seed token pair p_0.
     /// Any length works: beyond the window the SWA rule is the sliding-window inference.
+    /// `max_repeat` is [`TokenPicker`]'s guard (0: none).
     /// Returns the n generated pairs (upper, lower), deterministic for a seeded `rng`.
+    #[allow(clippy::too_many_arguments)]
     pub fn generate<R: Rng>(
         &self,
         music: &[f32],
         genre: Option<u8>,
         first: (u32, u32),
         sampling: Sampling,
+        max_repeat: usize,
         rng: &mut R,
     ) -> Result<Vec<(u32, u32)>> {
         let per = self.cfg.music_in_dim();
@@ -1023,14 +1026,12 @@ impl Generator {
         }
         let c = self.cfg.codebook_size;
         let mut state = self.start(genre)?;
-        let mut scratch = Vec::with_capacity(c);
+        let mut picker = TokenPicker::new(sampling, max_repeat, first);
         let mut prev = first;
         let mut out = Vec::with_capacity(music.len() / per);
         for chunk in music.chunks_exact(per) {
             let logits = self.step(&mut state, prev.0, prev.1, chunk)?;
-            let up = sample(&logits[..c], sampling, rng, &mut scratch)? as u32;
-            let lo = sample(&logits[c..], sampling, rng, &mut scratch)? as u32;
-            prev = (up, lo);
+            prev = picker.pick(logits, c, rng)?;
             out.push(prev);
         }
         Ok(out)
@@ -1123,6 +1124,65 @@ pub enum Sampling {
         /// Softmax temperature.
         temperature: f32,
     },
+}
+
+/// Picks the next token pair from a step's logits ([`sample`] on each half), keeping a
+/// branch from repeating one token more than `max_repeat` times in a row: a token
+/// repeated decodes to a frozen pose, and an autoregressive model that has settled on one
+/// tends to stay (the robot stops dancing while the music plays). 0 disables the guard.
+#[derive(Debug, Clone)]
+pub struct TokenPicker {
+    sampling: Sampling,
+    max_repeat: usize,
+    /// Per branch: the last token and how many times in a row it came.
+    runs: [(u32, usize); 2],
+    masked: Vec<f32>,
+    scratch: Vec<(f32, usize)>,
+}
+
+impl TokenPicker {
+    /// A picker sampling as `sampling`, after a seed pair `first`.
+    pub fn new(sampling: Sampling, max_repeat: usize, first: (u32, u32)) -> Self {
+        Self {
+            sampling,
+            max_repeat,
+            runs: [(first.0, 1), (first.1, 1)],
+            masked: Vec::new(),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// The pair (upper, lower) for one step's `logits` (2 × `codebook` values).
+    pub fn pick<R: Rng>(
+        &mut self,
+        logits: &[f32],
+        codebook: usize,
+        rng: &mut R,
+    ) -> Result<(u32, u32)> {
+        if logits.len() != 2 * codebook {
+            return Err(GeneratorError::Input {
+                input: "logits",
+                message: format!("{} values, expected 2 × {codebook}", logits.len()),
+            });
+        }
+        let mut pair = [0u32; 2];
+        for (b, half) in logits.chunks_exact(codebook).enumerate() {
+            let (last, run) = self.runs[b];
+            let id = if self.max_repeat > 0 && run >= self.max_repeat {
+                self.masked.clear();
+                self.masked.extend_from_slice(half);
+                if let Some(v) = self.masked.get_mut(last as usize) {
+                    *v = f32::NEG_INFINITY;
+                }
+                sample(&self.masked, self.sampling, rng, &mut self.scratch)?
+            } else {
+                sample(half, self.sampling, rng, &mut self.scratch)?
+            } as u32;
+            self.runs[b] = if id == last { (id, run + 1) } else { (id, 1) };
+            pair[b] = id;
+        }
+        Ok((pair[0], pair[1]))
+    }
 }
 
 /// Picks an index from one codebook's `logits` (e.g. one half of a step's output).
@@ -1457,7 +1517,8 @@ mod tests {
         };
         let run = |genre, seed| {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            g.generate(&frames, genre, (0, 0), topk, &mut rng).unwrap()
+            g.generate(&frames, genre, (0, 0), topk, 0, &mut rng)
+                .unwrap()
         };
         assert_eq!(run(None, 1), run(None, 1));
         assert_eq!(run(Some(2), 4).len(), n);
@@ -1465,7 +1526,7 @@ mod tests {
         // greedy generation is the arg-max of a teacher-forced pass over its own output
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let greedy = g
-            .generate(&frames, None, (0, 0), Sampling::Greedy, &mut rng)
+            .generate(&frames, None, (0, 0), Sampling::Greedy, 0, &mut rng)
             .unwrap();
         let dev = Device::Cpu;
         let inp: Vec<(u32, u32)> = std::iter::once((0, 0))
@@ -1500,7 +1561,7 @@ mod tests {
             assert_eq!((up, lo), greedy[i], "position {i}");
         }
         assert!(g
-            .generate(&frames[1..], None, (0, 0), topk, &mut rng)
+            .generate(&frames[1..], None, (0, 0), topk, 0, &mut rng)
             .is_err());
     }
 
@@ -1641,6 +1702,27 @@ mod tests {
             &mut s
         )
         .is_err());
+    }
+
+    #[test]
+    fn the_token_picker_breaks_runs_longer_than_max_repeat() {
+        // Both halves (codebook 4) favour token 2, then token 1.
+        let logits = [0.0, 5.0, 9.0, 0.0, 0.0, 5.0, 9.0, 0.0];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let picks = |max_repeat: usize, rng: &mut rand_chacha::ChaCha8Rng| {
+            let mut p = TokenPicker::new(Sampling::Greedy, max_repeat, (2, 0));
+            (0..9)
+                .map(|_| p.pick(&logits, 4, rng).unwrap())
+                .collect::<Vec<_>>()
+        };
+        assert!(picks(0, &mut rng).iter().all(|&t| t == (2, 2)));
+        // The seed pair counts: upper 2 has run 1 before the first pick.
+        let up: Vec<u32> = picks(3, &mut rng).iter().map(|t| t.0).collect();
+        assert_eq!(up, [2, 2, 1, 2, 2, 2, 1, 2, 2]);
+        let lo: Vec<u32> = picks(3, &mut rng).iter().map(|t| t.1).collect();
+        assert_eq!(lo, [2, 2, 2, 1, 2, 2, 2, 1, 2]);
+        let mut p = TokenPicker::new(Sampling::Greedy, 3, (0, 0));
+        assert!(p.pick(&logits[..6], 4, &mut rng).is_err());
     }
 
     #[test]

@@ -147,6 +147,10 @@ pub struct SamplingArgs {
     /// Softmax temperature of the sampling (> 0; lower is more conservative).
     #[arg(long, value_name = "T", default_value_t = 1.0)]
     pub temperature: f32,
+    /// Longest run of one token per body half (one token = 8 frames, 0.27 s) before the
+    /// model must pick another: a repeated token is a frozen pose. 0 allows any run.
+    #[arg(long, value_name = "N", default_value_t = model::dance::DEFAULT_MAX_REPEAT)]
+    pub max_repeat: usize,
 }
 
 impl SamplingArgs {
@@ -174,6 +178,7 @@ impl SamplingArgs {
             genre,
             sampling,
             seed: self.seed,
+            max_repeat: self.max_repeat,
         })
     }
 }
