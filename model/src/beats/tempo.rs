@@ -11,9 +11,13 @@ const PRIOR_OCTAVES: f32 = 0.7;
 /// Largest multiple of the period the comb looks at (the bar of 4/4).
 const COMB_TERMS: usize = 4;
 /// Double the tempo when the autocorrelation at half the period reaches this fraction
-/// of that at the period: the faster pulse is there, with alternating accents (a snare
-/// on every other beat) that the metrical comb reads as the slower one.
-pub(crate) const DOUBLE_RATIO: f32 = 0.35;
+/// of that at the period: the faster pulse is there, about as strong as the one the
+/// metrical comb (whose prior leans to [`PRIOR_BPM`]) chose — an even pulse above
+/// ~170 BPM, which the comb reads as its half. Music whose half-beats are merely
+/// present (eighth-note hats under a kick and snare on the beats) stays at the slower,
+/// accented level: at 0.35 the tracker doubled three in four songs under 100 BPM of the
+/// procedural corpus (0.9: tempo right on 80 % of 184 clips instead of 71 %, offline).
+pub(crate) const DOUBLE_RATIO: f32 = 0.9;
 /// Coarse grid step in BPM, then a fine search around the best.
 const COARSE_STEP: f32 = 0.5;
 
