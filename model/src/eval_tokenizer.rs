@@ -6,7 +6,10 @@
 //! - `smpl_mse`, `smpl_mae`: over the 147 raw frame values (root metres + 6D);
 //! - `joints_mse`, `joints_mae`: over the 24 × 3 FK joint coordinates (metres), the
 //!   reference skeleton being `Skeleton::smpl_neutral()`;
-//! - `mpjpe_mm`: mean per-joint Euclidean position error in millimetres;
+//! - `mpjpe_mm`: mean per-joint Euclidean position error in millimetres, in the world
+//!   frame (root trajectory errors included);
+//! - `mpjpe_pelvis_mm`: the same after moving both poses' pelvis to the origin each frame
+//!   (the Human3.6M protocol's MPJPE: the pose alone, whatever the trajectory);
 //! - `cur_t{1,5,10}_{upper,lower}`: codebook utilisation, the share (0–1) of a branch's
 //!   codes used more than 1, 5 and 10 times over all clips (the paper's "usage exceeds
 //!   thresholds of 1, 5, and 10 times"; T@1 = 100 % therefore means every code appeared at
@@ -36,6 +39,8 @@ pub struct TokenizerMetrics {
     pub smpl_mae: f64,
     /// Mean per-joint position error (mm).
     pub mpjpe_mm: f64,
+    /// Mean per-joint position error with the pelvis aligned each frame (mm).
+    pub mpjpe_pelvis_mm: f64,
     /// Share of upper-body codes used ≥ 1 time.
     pub cur_t1_upper: f64,
     /// Share of upper-body codes used ≥ 5 times.
@@ -72,6 +77,8 @@ pub struct MotionErrors {
     pub joints_mae: f64,
     /// Mean per-joint position error (mm).
     pub mpjpe_mm: f64,
+    /// Mean per-joint position error with the pelvis aligned each frame (mm).
+    pub mpjpe_pelvis_mm: f64,
 }
 
 /// Errors of `reconstruction` against `reference` over their common frames.
@@ -80,6 +87,7 @@ pub fn motion_errors(reference: &Motion, reconstruction: &Motion) -> MotionError
     let t = reference.num_frames().min(reconstruction.num_frames());
     let (a, b) = (reference.slice(0, t), reconstruction.slice(0, t));
     let (mut se, mut ae, mut jse, mut jae, mut pje) = (0f64, 0f64, 0f64, 0f64, 0f64);
+    let mut pel = 0f64;
     for (x, y) in a.data().iter().zip(b.data()) {
         let d = (*x - *y) as f64;
         se += d * d;
@@ -88,8 +96,10 @@ pub fn motion_errors(reference: &Motion, reconstruction: &Motion) -> MotionError
     let fa = forward_kinematics_motion(&skel, &a);
     let fb = forward_kinematics_motion(&skel, &b);
     for (x, y) in fa.iter().zip(&fb) {
+        let offset = y.positions[0] - x.positions[0];
         for (p, q) in x.positions.iter().zip(&y.positions) {
             let d = *p - *q;
+            pel += (d + offset).length() as f64;
             for c in d.to_array() {
                 jse += (c as f64) * (c as f64);
                 jae += (c as f64).abs();
@@ -105,6 +115,7 @@ pub fn motion_errors(reference: &Motion, reconstruction: &Motion) -> MotionError
         joints_mse: jse / (3.0 * nj),
         joints_mae: jae / (3.0 * nj),
         mpjpe_mm: 1000.0 * pje / nj,
+        mpjpe_pelvis_mm: 1000.0 * pel / nj,
     }
 }
 
@@ -114,6 +125,7 @@ pub fn evaluate(tok: &Tokenizer, clips: &[Motion]) -> Result<TokenizerMetrics, T
     let mut upper_counts = vec![0u32; k];
     let mut lower_counts = vec![0u32; k];
     let (mut se, mut ae, mut jse, mut jae, mut pje) = (0f64, 0f64, 0f64, 0f64, 0f64);
+    let mut pel = 0f64;
     let (mut frames, mut tokens) = (0usize, 0usize);
     for clip in clips {
         let t = clip.num_frames();
@@ -139,6 +151,7 @@ pub fn evaluate(tok: &Tokenizer, clips: &[Motion]) -> Result<TokenizerMetrics, T
         jse += e.joints_mse * w;
         jae += e.joints_mae * w;
         pje += e.mpjpe_mm * w;
+        pel += e.mpjpe_pelvis_mm * w;
         frames += t;
     }
     let n = frames.max(1) as f64;
@@ -150,6 +163,7 @@ pub fn evaluate(tok: &Tokenizer, clips: &[Motion]) -> Result<TokenizerMetrics, T
         smpl_mse: se / n,
         smpl_mae: ae / n,
         mpjpe_mm: pje / n,
+        mpjpe_pelvis_mm: pel / n,
         cur_t1_upper: utilisation(&upper_counts, 1),
         cur_t5_upper: utilisation(&upper_counts, 5),
         cur_t10_upper: utilisation(&upper_counts, 10),

@@ -318,6 +318,8 @@ fn eval_metrics_on_a_fixture() {
     let shifted = Motion::new(30.0, shifted).unwrap();
     let e = motion_errors(&m, &shifted);
     assert!((e.mpjpe_mm - 10.0).abs() < 1e-3, "{e:?}");
+    // The pose itself did not change: aligned at the pelvis, nothing is off.
+    assert!(e.mpjpe_pelvis_mm < 1e-3, "{e:?}");
     assert!((e.joints_mae - 0.01 / 3.0).abs() < 1e-6, "{e:?}");
     assert!((e.smpl_mae - 0.01 / 147.0).abs() < 1e-7, "{e:?}");
     assert!((e.smpl_mse - 1e-4 / 147.0).abs() < 1e-9, "{e:?}");
@@ -334,6 +336,7 @@ fn eval_metrics_on_a_fixture() {
         "smpl_mse",
         "smpl_mae",
         "mpjpe_mm",
+        "mpjpe_pelvis_mm",
         "cur_t1_upper",
         "cur_t5_upper",
         "cur_t10_upper",
