@@ -6,9 +6,9 @@
 //! - [`CpalInput`]: a live input device. Its callback only copies (and downmixes) into a
 //!   lock-free SPSC ring buffer — no allocation, no lock; when the reader falls behind,
 //!   the samples that do not fit are dropped and counted as overruns, never fatal.
-//! - [`FileSource::paced`]: a decoded file released in real time against a
+//! - [`FileSource::paced`]: a file decoded as it plays, released in real time against a
 //!   [`Clock`](crate::clock::Clock), for timed tests and rehearsals without a microphone.
-//! - [`FileSource::fast`]: a decoded file read as fast as the reader can take it.
+//! - [`FileSource::fast`]: a file decoded as it is read, as fast as the reader can take it.
 //!
 //! [`Playback`] plays a clip on an output device; its [`PlaybackClock`] is the show's
 //! master clock (the motion follows what the audience hears, not the decoder).

@@ -20,7 +20,6 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (tempo_bpm, beats, duration_s) = if args.online {
         let mut source = FileSource::fast(&args.audio, 0.01)?;
-        let duration_s = source.duration_s();
         let mut ex = FeatureExtractor::new(source.sample_rate())?;
         let mut frames = Vec::new();
         let mut chunk = Vec::new();
@@ -38,7 +37,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map(|f| f.beat.last_beat_s)
             .collect();
         let tempo = frames.last().map_or(0.0, |f| f.beat.tempo_bpm);
-        (tempo, beats, duration_s)
+        (tempo, beats, source.delivered_s())
     } else {
         let audio = decode_file(&args.audio)?;
         let onset: Vec<f32> = extract(&audio)?.iter().map(|f| f[COL_ONSET]).collect();

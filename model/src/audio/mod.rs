@@ -11,7 +11,7 @@ mod error;
 mod resample;
 pub mod synth;
 
-pub use decode::{decode_file, decode_file_prefix, decode_reader, MAX_DURATION_S};
+pub use decode::{decode_file, decode_file_prefix, decode_reader, StreamDecoder, MAX_DURATION_S};
 pub use error::AudioError;
 pub use resample::{resample, StreamResampler};
 
