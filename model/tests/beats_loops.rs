@@ -11,7 +11,7 @@
 //! played back to back sit at multiples of length / beats from 0.
 
 use model::audio::{decode_file, Audio};
-use model::beats::{beat_track, f_measure};
+use model::beats::{beat_track_bands, f_measure};
 use model::features::{extract_frames, COL_ONSET, FEATURE_FPS};
 use std::path::Path;
 
@@ -91,7 +91,8 @@ fn cc0_loops_tempo_within_two_percent_and_beats_f_measure() {
         // extractor (which also sees the bass-band onset).
         let frames = extract_frames(&audio).unwrap();
         let onset: Vec<f32> = frames.iter().map(|f| f.values[COL_ONSET]).collect();
-        let track = beat_track(&onset, FEATURE_FPS);
+        let bass: Vec<f32> = frames.iter().map(|f| f.bass_onset).collect();
+        let track = beat_track_bands(&onset, &bass, FEATURE_FPS);
         let err = (f64::from(track.tempo_bpm) / bpm - 1.0).abs();
         let f_off = f_measure(&truth, &track.beats_s, 0.07);
 

@@ -1,8 +1,8 @@
 //! The music of a show: decoded audio, its 30 fps features and its beat grid.
 
 use model::audio::{Audio, AudioError};
-use model::beats::beat_track;
-use model::features::{extract, FeatureError, COL_ONSET, FEATURE_DIM, FEATURE_FPS};
+use model::beats::beat_track_bands;
+use model::features::{extract_frames, FeatureError, COL_ONSET, FEATURE_DIM, FEATURE_FPS};
 use model::synth::SynthError;
 use retarget::Motion;
 use std::path::Path;
@@ -39,7 +39,7 @@ pub enum TrackError {
 pub enum BeatSource {
     /// The synthesiser's ground truth (bundled track).
     Truth,
-    /// The offline beat tracker (`model::beats::beat_track`).
+    /// The offline beat tracker (`model::beats::beat_track_bands`).
     Tracker,
 }
 
@@ -122,9 +122,11 @@ impl Track {
         if seconds < 1.0 {
             return Err(TrackError::TooShort { name, seconds });
         }
-        let features = extract(&audio)?;
-        let onset: Vec<f32> = features.iter().map(|f| f[COL_ONSET]).collect();
-        let beats = beat_track(&onset, FEATURE_FPS);
+        let frames = extract_frames(&audio)?;
+        let onset: Vec<f32> = frames.iter().map(|f| f.values[COL_ONSET]).collect();
+        let bass: Vec<f32> = frames.iter().map(|f| f.bass_onset).collect();
+        let beats = beat_track_bands(&onset, &bass, FEATURE_FPS);
+        let features: Vec<[f32; FEATURE_DIM]> = frames.into_iter().map(|f| f.values).collect();
         let reference = reference.map(|m| {
             let n = m.num_frames().min(features.len());
             m.slice(0, n)

@@ -26,7 +26,7 @@ const PHASE_STEP: f32 = 0.25;
 /// normalised by its best phase. Kick drums mark the beat more reliably than the
 /// broadband onset, whose strongest hits in syncopated or shuffled patterns may fall
 /// between beats; the full band still leads, as bass lines are syncopated too.
-const BASS_WEIGHT: f32 = 0.5;
+pub(crate) const BASS_WEIGHT: f32 = 0.5;
 /// Length of the causal detrending mean, in seconds.
 const DETREND_S: f32 = 0.5;
 /// Relative tempo difference under which a new estimate is blended in, not switched to.

@@ -1,5 +1,6 @@
 //! Ellis's (2007) dynamic-programming beat tracker, offline.
 
+use super::online::BASS_WEIGHT;
 use super::tempo::{estimate_tempo, prior, MAX_BPM, MIN_BPM};
 use super::{frame_time_s, SILENCE_ONSET};
 
@@ -144,6 +145,59 @@ pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
     };
     let tempo_bpm = refine_tempo(&beats_s, bpm).unwrap_or(bpm);
     BeatTrack { tempo_bpm, beats_s }
+}
+
+/// [`beat_track`] with the beat phase checked against the bass band, as the online
+/// tracker places it: the tracked beats and the midpoints between them (the other phase
+/// at this tempo) are each scored by the full-band onset at the beats plus half the
+/// bass-band (< 240 Hz) onset (the online tracker's weight), each band normalised by the
+/// better of the two phases, and the midpoints win only when they score higher. The
+/// dynamic programme follows the full band alone, which on syncopated patterns (kicks and
+/// bass notes on the "and") can settle half a beat off; the kick, on the beat in most
+/// dance music, pulls it back. `bass` has one value per `onset` frame.
+pub fn beat_track_bands(onset: &[f32], bass: &[f32], fps: f32) -> BeatTrack {
+    let track = beat_track(onset, fps);
+    if track.beats_s.len() < 4 || bass.len() != onset.len() {
+        return track;
+    }
+    let mids: Vec<f64> = track
+        .beats_s
+        .windows(2)
+        .map(|w| 0.5 * (w[0] + w[1]))
+        .collect();
+    let at = |env: &[f32], beats: &[f64]| -> f32 {
+        let n = env.len();
+        let sum: f32 = beats
+            .iter()
+            .map(|&b| {
+                let f = frame_of(b, fps).round().max(0.0) as usize;
+                env[f.saturating_sub(1).min(n - 1)..(f + 2).min(n)]
+                    .iter()
+                    .fold(0.0f32, |m, &x| m.max(x))
+            })
+            .sum();
+        sum / beats.len().max(1) as f32
+    };
+    let norm = |a: f32, b: f32| {
+        let m = a.max(b);
+        if m > 0.0 {
+            (a / m, b / m)
+        } else {
+            (0.0, 0.0)
+        }
+    };
+    let (full_on, full_mid) = norm(at(onset, &track.beats_s), at(onset, &mids));
+    let (bass_on, bass_mid) = norm(at(bass, &track.beats_s), at(bass, &mids));
+    let w = BASS_WEIGHT;
+    if full_mid + w * bass_mid > full_on + w * bass_on {
+        tracing::debug!("beat phase moved half a beat by the bass band");
+        BeatTrack {
+            tempo_bpm: track.tempo_bpm,
+            beats_s: mids,
+        }
+    } else {
+        track
+    }
 }
 
 /// Inverse of [`frame_time_s`].

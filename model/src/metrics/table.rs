@@ -27,9 +27,9 @@ use retarget::skeleton::Skeleton;
 use serde::Serialize;
 
 use crate::audio::Audio;
-use crate::beats::beat_track;
+use crate::beats::{beat_track, beat_track_bands};
 use crate::dataset::{Split, GENRES};
-use crate::features::{extract, COL_ONSET, FEATURE_DIM};
+use crate::features::{extract_frames, COL_ONSET, FEATURE_DIM};
 use crate::metrics::classic::{classic_scores, clip_features, ClassicFeatures};
 use crate::metrics::error::MetricsError;
 use crate::metrics::feature_set::FeatureSet;
@@ -60,15 +60,17 @@ pub struct TestClip {
 
 impl TestClip {
     /// A test clip of the first `frames` frames both the motion and the music cover.
-    /// `music` is row-major `T × music_dim`; `onset` is the onset-strength column used
-    /// for beat tracking (`None`: column 0 of 35-dim mathdance features).
+    /// `music` is row-major `T × music_dim` (35-dim mathdance features: the beats are
+    /// tracked from their onset column); `bass_onset`, the extractor's bass-band onset
+    /// per frame, lets the tracker check the beat phase against the kick
+    /// ([`crate::beats::beat_track_bands`]; `None`: the full band alone).
     pub fn new(
         name: &str,
         genre: Option<u8>,
         motion: &Motion,
         music: &[f32],
         music_dim: usize,
-        onset: Option<&[f32]>,
+        bass_onset: Option<&[f32]>,
         frames: usize,
     ) -> Result<TestClip, TableError> {
         let bad = |message: String| TableError::Clip {
@@ -89,15 +91,19 @@ impl TestClip {
                 music.len() / music_dim
             )));
         }
-        let onset: Vec<f32> = match onset {
-            Some(o) => o.to_vec(),
-            None if music_dim == FEATURE_DIM => music
-                .chunks_exact(music_dim)
-                .map(|f| f[COL_ONSET])
-                .collect(),
-            None => return Err(bad("no onset curve for beat tracking".into())),
+        if music_dim != FEATURE_DIM {
+            return Err(bad(format!(
+                "{music_dim}-dim music has no onset column for beat tracking (needs {FEATURE_DIM})"
+            )));
+        }
+        let onset: Vec<f32> = music
+            .chunks_exact(music_dim)
+            .map(|f| f[COL_ONSET])
+            .collect();
+        let beats_s = match bass_onset {
+            Some(b) if b.len() == onset.len() => beat_track_bands(&onset, b, FPS).beats_s,
+            _ => beat_track(&onset, FPS).beats_s,
         };
-        let beats_s = beat_track(&onset, FPS).beats_s;
         Ok(TestClip {
             name: name.to_string(),
             genre,
@@ -426,7 +432,9 @@ pub fn heldout_synth_clips(
             sample_rate: clip.music.sample_rate,
             samples: clip.music.samples,
         };
-        let feats: Vec<f32> = extract(&audio)?.into_iter().flatten().collect();
+        let feature_frames = extract_frames(&audio)?;
+        let bass: Vec<f32> = feature_frames.iter().map(|f| f.bass_onset).collect();
+        let feats: Vec<f32> = feature_frames.iter().flat_map(|f| f.values).collect();
         tracing::debug!(clip = %name, genre = GENRES[usize::from(genre)], "test clip");
         out.push(TestClip::new(
             &name,
@@ -434,7 +442,7 @@ pub fn heldout_synth_clips(
             &clip.dance.motion,
             &feats,
             FEATURE_DIM,
-            None,
+            Some(&bass),
             frames,
         )?);
     }
