@@ -1126,10 +1126,13 @@ pub enum Sampling {
     },
 }
 
-/// Picks the next token pair from a step's logits ([`sample`] on each half), keeping a
-/// branch from repeating one token more than `max_repeat` times in a row: a token
-/// repeated decodes to a frozen pose, and an autoregressive model that has settled on one
-/// tends to stay (the robot stops dancing while the music plays). 0 disables the guard.
+/// Picks the next token pair from a step's logits ([`sample`] on each half), keeping the
+/// body from freezing: when both halves have repeated their token `max_repeat` times in a
+/// row, the upper half's is excluded from the next pick. A token pair repeated decodes to
+/// a frozen pose, and an autoregressive model that has settled on one tends to stay (the
+/// robot stops dancing while the music plays). The lower half may hold as long as it
+/// likes — standing still on planted feet is dancing; forcing the legs to move made the
+/// feet slide. 0 disables the guard.
 #[derive(Debug, Clone)]
 pub struct TokenPicker {
     sampling: Sampling,
@@ -1166,9 +1169,11 @@ impl TokenPicker {
             });
         }
         let mut pair = [0u32; 2];
+        let frozen =
+            self.max_repeat > 0 && self.runs.iter().all(|&(_, run)| run >= self.max_repeat);
         for (b, half) in logits.chunks_exact(codebook).enumerate() {
             let (last, run) = self.runs[b];
-            let id = if self.max_repeat > 0 && run >= self.max_repeat {
+            let id = if frozen && b == 0 {
                 self.masked.clear();
                 self.masked.extend_from_slice(half);
                 if let Some(v) = self.masked.get_mut(last as usize) {
@@ -1710,17 +1715,24 @@ mod tests {
         let logits = [0.0, 5.0, 9.0, 0.0, 0.0, 5.0, 9.0, 0.0];
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let picks = |max_repeat: usize, rng: &mut rand_chacha::ChaCha8Rng| {
-            let mut p = TokenPicker::new(Sampling::Greedy, max_repeat, (2, 0));
+            let mut p = TokenPicker::new(Sampling::Greedy, max_repeat, (2, 2));
             (0..9)
                 .map(|_| p.pick(&logits, 4, rng).unwrap())
                 .collect::<Vec<_>>()
         };
         assert!(picks(0, &mut rng).iter().all(|&t| t == (2, 2)));
-        // The seed pair counts: upper 2 has run 1 before the first pick.
-        let up: Vec<u32> = picks(3, &mut rng).iter().map(|t| t.0).collect();
+        // The seed pair counts as the first of a run. Whenever both halves have held 3
+        // tokens the upper half moves on; the lower half holds throughout.
+        let p = picks(3, &mut rng);
+        let up: Vec<u32> = p.iter().map(|t| t.0).collect();
         assert_eq!(up, [2, 2, 1, 2, 2, 2, 1, 2, 2]);
-        let lo: Vec<u32> = picks(3, &mut rng).iter().map(|t| t.1).collect();
-        assert_eq!(lo, [2, 2, 2, 1, 2, 2, 2, 1, 2]);
+        assert!(p.iter().all(|t| t.1 == 2));
+        // A lower half that changes keeps the body from counting as frozen.
+        let mut q = TokenPicker::new(Sampling::Greedy, 2, (2, 0));
+        let up: Vec<u32> = (0..4)
+            .map(|_| q.pick(&logits, 4, &mut rng).unwrap().0)
+            .collect();
+        assert_eq!(up, [2, 2, 1, 2]);
         let mut p = TokenPicker::new(Sampling::Greedy, 3, (0, 0));
         assert!(p.pick(&logits[..6], 4, &mut rng).is_err());
     }
