@@ -11,8 +11,8 @@
 //! played back to back sit at multiples of length / beats from 0.
 
 use model::audio::{decode_file, Audio};
-use model::beats::{beat_track_bands, f_measure};
-use model::features::{extract_frames, COL_ONSET, FEATURE_FPS};
+use model::beats::f_measure;
+use model::features::{beat_track_frames, extract_frames};
 use std::path::Path;
 
 const DIR: &str = "/usr/share/sonic-pi/samples";
@@ -90,9 +90,7 @@ fn cc0_loops_tempo_within_two_percent_and_beats_f_measure() {
         // One pass of the live pipeline: the features and the online tracker inside the
         // extractor (which also sees the bass-band onset).
         let frames = extract_frames(&audio).unwrap();
-        let onset: Vec<f32> = frames.iter().map(|f| f.values[COL_ONSET]).collect();
-        let bass: Vec<f32> = frames.iter().map(|f| f.bass_onset).collect();
-        let track = beat_track_bands(&onset, &bass, FEATURE_FPS);
+        let track = beat_track_frames(&frames);
         let err = (f64::from(track.tempo_bpm) / bpm - 1.0).abs();
         let f_off = f_measure(&truth, &track.beats_s, 0.07);
 

@@ -2,8 +2,7 @@
 
 use firmware_host::audio::{AudioSource, FileSource};
 use model::audio::decode_file;
-use model::beats::beat_track_bands;
-use model::features::{extract_frames, FeatureExtractor, COL_ONSET, FEATURE_FPS};
+use model::features::{beat_track_frames, extract_frames, FeatureExtractor};
 use std::path::PathBuf;
 
 /// Print `{"tempo_bpm": f, "beats": [s…], "duration_s": f}` for an audio file.
@@ -40,10 +39,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (tempo, beats, source.delivered_s())
     } else {
         let audio = decode_file(&args.audio)?;
-        let frames = extract_frames(&audio)?;
-        let onset: Vec<f32> = frames.iter().map(|f| f.values[COL_ONSET]).collect();
-        let bass: Vec<f32> = frames.iter().map(|f| f.bass_onset).collect();
-        let track = beat_track_bands(&onset, &bass, FEATURE_FPS);
+        let track = beat_track_frames(&extract_frames(&audio)?);
         (track.tempo_bpm, track.beats_s, audio.duration_s())
     };
     let round = |x: f64| (x * 1000.0).round() / 1000.0;

@@ -1,8 +1,7 @@
 //! The music of a show: decoded audio, its 30 fps features and its beat grid.
 
 use model::audio::{Audio, AudioError};
-use model::beats::beat_track_bands;
-use model::features::{extract_frames, FeatureError, COL_ONSET, FEATURE_DIM, FEATURE_FPS};
+use model::features::{beat_track_frames, extract_frames, FeatureError, FEATURE_DIM};
 use model::synth::SynthError;
 use retarget::Motion;
 use std::path::Path;
@@ -39,7 +38,7 @@ pub enum TrackError {
 pub enum BeatSource {
     /// The synthesiser's ground truth (bundled track).
     Truth,
-    /// The offline beat tracker (`model::beats::beat_track_bands`).
+    /// The offline beat tracker (`model::features::beat_track_frames`).
     Tracker,
 }
 
@@ -123,9 +122,7 @@ impl Track {
             return Err(TrackError::TooShort { name, seconds });
         }
         let frames = extract_frames(&audio)?;
-        let onset: Vec<f32> = frames.iter().map(|f| f.values[COL_ONSET]).collect();
-        let bass: Vec<f32> = frames.iter().map(|f| f.bass_onset).collect();
-        let beats = beat_track_bands(&onset, &bass, FEATURE_FPS);
+        let beats = beat_track_frames(&frames);
         let features: Vec<[f32; FEATURE_DIM]> = frames.into_iter().map(|f| f.values).collect();
         let reference = reference.map(|m| {
             let n = m.num_frames().min(features.len());

@@ -274,6 +274,14 @@ pub fn extract(audio: &Audio) -> Result<Vec<[f32; FEATURE_DIM]>, FeatureError> {
         .collect())
 }
 
+/// The offline beat track of extracted frames: their onset column, with the beat phase
+/// checked against their bass-band onset ([`crate::beats::beat_track_bands`]).
+pub fn beat_track_frames(frames: &[FeatureFrame]) -> crate::beats::BeatTrack {
+    let onset: Vec<f32> = frames.iter().map(|f| f.values[super::COL_ONSET]).collect();
+    let bass: Vec<f32> = frames.iter().map(|f| f.bass_onset).collect();
+    crate::beats::beat_track_bands(&onset, &bass, FEATURE_FPS)
+}
+
 /// Like [`extract`], keeping each frame's index and beat-tracker state.
 pub fn extract_frames(audio: &Audio) -> Result<Vec<FeatureFrame>, FeatureError> {
     let mut ex = FeatureExtractor::new(audio.sample_rate)?;

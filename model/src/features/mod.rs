@@ -39,7 +39,7 @@ mod npy;
 mod peaks;
 
 pub use external::{load_external, FeatureMatrix};
-pub use extractor::{extract, extract_frames, FeatureExtractor, FeatureFrame};
+pub use extractor::{beat_track_frames, extract, extract_frames, FeatureExtractor, FeatureFrame};
 pub use npy::{write_features_npy, write_sidecar_json};
 pub use peaks::OnsetPeakPicker;
 
