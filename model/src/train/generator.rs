@@ -36,7 +36,7 @@ use candle_nn::VarMap;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::dataset::Clip;
 use crate::generator::{
@@ -46,14 +46,10 @@ use crate::generator::{
 use crate::nn::{Adam, AdamConfig};
 use crate::tokenizer::{Tokenizer, TokenizerError, CONFIG_FILE, NORM_FILE, WEIGHTS_FILE};
 
-/// The loss log's file name inside the output directory.
-pub const LOSS_LOG: &str = "loss_log.csv";
-/// The checkpoint folder inside the output directory.
-pub const CHECKPOINT_DIR: &str = "checkpoint";
+use super::checkpoint::{prepare_log, RunFileError};
+pub use super::checkpoint::{CHECKPOINT_DIR, LOSS_LOG};
 /// The feature cache folder inside the output directory.
 pub const CACHE_DIR: &str = "cache";
-const ADAM_FILE: &str = "adam.safetensors";
-const STATE_FILE: &str = "state.json";
 const LOG_HEADER: &str = "step,epoch,train_loss,train_acc,val_loss,val_acc,seconds";
 
 /// Errors of preparing data for, or running, generator training.
@@ -113,6 +109,15 @@ pub enum GenTrainError {
 }
 
 type Result<T> = std::result::Result<T, GenTrainError>;
+
+impl From<RunFileError> for GenTrainError {
+    fn from(e: RunFileError) -> Self {
+        match e {
+            RunFileError::Io { path, source } => GenTrainError::Io { path, source },
+            RunFileError::Bad { path, message } => GenTrainError::Checkpoint { path, message },
+        }
+    }
+}
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> GenTrainError + '_ {
     move |source| GenTrainError::Io {
@@ -424,12 +429,6 @@ pub struct GenTrainSummary {
     pub parameters: usize,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
-struct CheckpointState {
-    step: usize,
-    seed: u64,
-}
-
 fn mix(seed: u64, n: u64, salt: u64) -> u64 {
     seed ^ n.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ salt.wrapping_mul(0xD1B5_4A32_D192_ED03)
 }
@@ -518,15 +517,21 @@ pub fn train_generator(
         },
     )?;
 
-    let resuming = opts.resume && ckpt_dir.join(STATE_FILE).exists();
+    let resuming = opts.resume && super::checkpoint::has_checkpoint(&ckpt_dir);
     let mut step = 0usize;
     if resuming {
-        step = load_checkpoint(&ckpt_dir, &mut varmap, &mut adam, opts.seed)?;
+        step = super::checkpoint::load_checkpoint(
+            &ckpt_dir,
+            GENERATOR_WEIGHTS_FILE,
+            &mut varmap,
+            &mut adam,
+            opts.seed,
+        )?;
         tracing::info!(step, "resumed generator training");
     }
 
     let log_path = out.join(LOSS_LOG);
-    prepare_log(&log_path, if resuming { Some(step) } else { None })?;
+    prepare_log(&log_path, LOG_HEADER, resuming.then_some(step))?;
     let mut log = OpenOptions::new()
         .append(true)
         .open(&log_path)
@@ -601,19 +606,7 @@ pub fn train_generator(
         if step % tcfg.checkpoint_every == 0 || step == total_steps {
             log.flush().map_err(io_err(&log_path))?;
             save_generator(&ckpt_dir, &cfg, &varmap)?;
-            let apath = ckpt_dir.join(ADAM_FILE);
-            adam.save(&apath).map_err(|e| GenTrainError::Checkpoint {
-                path: apath.clone(),
-                message: e.to_string(),
-            })?;
-            let spath = ckpt_dir.join(STATE_FILE);
-            // A two-integer struct always serialises.
-            let text = serde_json::to_string(&CheckpointState {
-                step,
-                seed: opts.seed,
-            })
-            .unwrap_or_default();
-            std::fs::write(&spath, text).map_err(io_err(&spath))?;
+            super::checkpoint::save_run_state(&ckpt_dir, &adam, step, opts.seed)?;
         }
     }
     save_generator(out, &cfg, &varmap)?;
@@ -630,36 +623,6 @@ pub fn train_generator(
         seconds: started.elapsed().as_secs_f64(),
         parameters,
     })
-}
-
-fn load_checkpoint(dir: &Path, varmap: &mut VarMap, adam: &mut Adam, seed: u64) -> Result<usize> {
-    let spath = dir.join(STATE_FILE);
-    let text = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
-    let state: CheckpointState =
-        serde_json::from_str(&text).map_err(|e| GenTrainError::Checkpoint {
-            path: spath.clone(),
-            message: e.to_string(),
-        })?;
-    if state.seed != seed {
-        return Err(GenTrainError::Checkpoint {
-            path: spath,
-            message: format!(
-                "checkpoint was trained with --seed {}, this run has --seed {seed}",
-                state.seed
-            ),
-        });
-    }
-    let wpath = dir.join(GENERATOR_WEIGHTS_FILE);
-    varmap.load(&wpath).map_err(|e| GenTrainError::Checkpoint {
-        path: wpath.clone(),
-        message: e.to_string(),
-    })?;
-    let apath = dir.join(ADAM_FILE);
-    adam.load(&apath).map_err(|e| GenTrainError::Checkpoint {
-        path: apath.clone(),
-        message: e.to_string(),
-    })?;
-    Ok(state.step)
 }
 
 /// Writes `generator.toml` and `generator.safetensors` into `dir` (created).
@@ -698,23 +661,6 @@ pub fn check_tokenizer(tokenizer: &Tokenizer, cfg: &GeneratorConfig, dir: &Path)
         });
     }
     Ok(())
-}
-
-/// Creates the loss log with its header, or on resume keeps only rows up to `keep_until`.
-fn prepare_log(path: &Path, keep_until: Option<usize>) -> Result<()> {
-    let mut text = format!("{LOG_HEADER}\n");
-    if let Some(limit) = keep_until {
-        if let Ok(old) = std::fs::read_to_string(path) {
-            for line in old.lines().skip(1) {
-                let step = line.split(',').next().and_then(|s| s.parse::<usize>().ok());
-                if step.is_some_and(|s| s <= limit) {
-                    text.push_str(line);
-                    text.push('\n');
-                }
-            }
-        }
-    }
-    std::fs::write(path, text).map_err(io_err(path))
 }
 
 #[cfg(test)]

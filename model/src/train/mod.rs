@@ -9,6 +9,7 @@
 //!   dance corpus and no shipped model is trained on it.
 
 pub mod augment;
+mod checkpoint;
 pub mod generator;
 pub mod retrieval;
 pub mod tokenizer;

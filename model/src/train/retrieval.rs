@@ -18,7 +18,6 @@ use std::time::Instant;
 
 use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
-use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use retarget::motion::FRAME_DIMS;
@@ -36,14 +35,10 @@ use crate::retrieval::{
     WEIGHTS_FILE,
 };
 
-/// The loss log's file name.
-pub const LOSS_LOG: &str = "loss_log.csv";
+use super::checkpoint::{epoch_order, prepare_log, RunFileError};
+pub use super::checkpoint::{CHECKPOINT_DIR, LOSS_LOG};
 /// The held-out report's file name.
 pub const HELDOUT_FILE: &str = "heldout.json";
-/// The checkpoint folder.
-pub const CHECKPOINT_DIR: &str = "checkpoint";
-const ADAM_FILE: &str = "adam.safetensors";
-const STATE_FILE: &str = "state.json";
 const LOG_HEADER: &str = "step,epoch,loss,lr,seconds";
 
 /// Errors of a training run.
@@ -171,10 +166,15 @@ pub struct TrainSummary {
     pub seconds: f64,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
-struct CheckpointState {
-    step: usize,
-    seed: u64,
+impl From<RunFileError> for TrainRetrievalError {
+    fn from(e: RunFileError) -> Self {
+        match e {
+            RunFileError::Io { path, source } => TrainRetrievalError::Io { path, source },
+            RunFileError::Bad { path, message } => {
+                TrainRetrievalError::Checkpoint { path, message }
+            }
+        }
+    }
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainRetrievalError + '_ {
@@ -182,13 +182,6 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainRetrievalError + '
         path: path.to_path_buf(),
         source,
     }
-}
-
-fn epoch_order(n: usize, seed: u64, epoch: usize) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..n).collect();
-    let mix = seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    order.shuffle(&mut ChaCha8Rng::seed_from_u64(mix));
-    order
 }
 
 /// Flat music (`n × len × dim`) and dance (`n × len × 147`) arrays of windows.
@@ -283,7 +276,7 @@ pub fn train_retrieval(
     let steps_per_epoch = (wins.len() / bs).max(1);
     let total_steps = opts.max_steps.unwrap_or(steps_per_epoch * cfg.train.epochs);
 
-    let resuming = opts.resume && ckpt.join(STATE_FILE).exists();
+    let resuming = opts.resume && super::checkpoint::has_checkpoint(&ckpt);
     let norm = if resuming {
         RetrievalEvaluator::load(&ckpt)?.model().norm().clone()
     } else {
@@ -310,41 +303,18 @@ pub fn train_retrieval(
     )?;
     let mut step = 0usize;
     if resuming {
-        let spath = ckpt.join(STATE_FILE);
-        let text = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
-        let state: CheckpointState =
-            serde_json::from_str(&text).map_err(|e| TrainRetrievalError::Checkpoint {
-                path: spath.clone(),
-                message: e.to_string(),
-            })?;
-        if state.seed != opts.seed {
-            return Err(TrainRetrievalError::Checkpoint {
-                path: spath,
-                message: format!(
-                    "checkpoint was trained with --seed {}, this run has --seed {}",
-                    state.seed, opts.seed
-                ),
-            });
-        }
-        let wpath = ckpt.join(WEIGHTS_FILE);
-        varmap
-            .load(&wpath)
-            .map_err(|e| TrainRetrievalError::Checkpoint {
-                path: wpath.clone(),
-                message: e.to_string(),
-            })?;
-        let apath = ckpt.join(ADAM_FILE);
-        adam.load(&apath)
-            .map_err(|e| TrainRetrievalError::Checkpoint {
-                path: apath.clone(),
-                message: e.to_string(),
-            })?;
-        step = state.step;
+        step = super::checkpoint::load_checkpoint(
+            &ckpt,
+            WEIGHTS_FILE,
+            &mut varmap,
+            &mut adam,
+            opts.seed,
+        )?;
         tracing::info!(step, "resumed retrieval training");
     }
 
     let log_path = out.join(LOSS_LOG);
-    prepare_log(&log_path, resuming.then_some(step))?;
+    prepare_log(&log_path, LOG_HEADER, resuming.then_some(step))?;
     let mut log = OpenOptions::new()
         .append(true)
         .open(&log_path)
@@ -395,20 +365,7 @@ pub fn train_retrieval(
         if step % cfg.train.checkpoint_every == 0 || step == total_steps {
             log.flush().map_err(io_err(&log_path))?;
             save_parts(&ckpt, cfg, &norm, &varmap)?;
-            let apath = ckpt.join(ADAM_FILE);
-            adam.save(&apath)
-                .map_err(|e| TrainRetrievalError::Checkpoint {
-                    path: apath.clone(),
-                    message: e.to_string(),
-                })?;
-            let spath = ckpt.join(STATE_FILE);
-            // Two integers always serialise.
-            let text = serde_json::to_string(&CheckpointState {
-                step,
-                seed: opts.seed,
-            })
-            .unwrap_or_default();
-            std::fs::write(&spath, text).map_err(io_err(&spath))?;
+            super::checkpoint::save_run_state(&ckpt, &adam, step, opts.seed)?;
         }
     }
     save_parts(out, cfg, &norm, &varmap)?;
@@ -429,22 +386,6 @@ pub fn train_retrieval(
         heldout,
         seconds: started.elapsed().as_secs_f64(),
     })
-}
-
-fn prepare_log(path: &Path, keep_until: Option<usize>) -> Result<(), TrainRetrievalError> {
-    let mut text = format!("{LOG_HEADER}\n");
-    if let Some(limit) = keep_until {
-        if let Ok(old) = std::fs::read_to_string(path) {
-            for line in old.lines().skip(1) {
-                let s = line.split(',').next().and_then(|s| s.parse::<usize>().ok());
-                if s.is_some_and(|s| s <= limit) {
-                    text.push_str(line);
-                    text.push('\n');
-                }
-            }
-        }
-    }
-    std::fs::write(path, text).map_err(io_err(path))
 }
 
 #[cfg(test)]

@@ -19,22 +19,17 @@ use std::time::Instant;
 
 use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
-use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use retarget::motion::{Motion, FRAME_DIMS};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::augment;
 use crate::nn::{Adam, AdamConfig};
 use crate::tokenizer::{PoseNorm, Tokenizer, TokenizerConfig, TokenizerError, TokenizerModel};
 
-/// The loss log's file name inside the output directory.
-pub const LOSS_LOG: &str = "loss_log.csv";
-/// The checkpoint folder inside the output directory.
-pub const CHECKPOINT_DIR: &str = "checkpoint";
-const ADAM_FILE: &str = "adam.safetensors";
-const STATE_FILE: &str = "state.json";
+use super::checkpoint::{epoch_order, prepare_log, RunFileError};
+pub use super::checkpoint::{CHECKPOINT_DIR, LOSS_LOG};
 const LOG_HEADER: &str = "step,epoch,total,pose,joints,velocity,acceleration,vq,seconds";
 
 /// Errors of a training run.
@@ -134,10 +129,13 @@ pub struct TrainSummary {
     pub seconds: f64,
 }
 
-#[derive(Debug, Serialize, Deserialize)]
-struct CheckpointState {
-    step: usize,
-    seed: u64,
+impl From<RunFileError> for TrainError {
+    fn from(e: RunFileError) -> Self {
+        match e {
+            RunFileError::Io { path, source } => TrainError::Io { path, source },
+            RunFileError::Bad { path, message } => TrainError::Checkpoint { path, message },
+        }
+    }
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
@@ -145,14 +143,6 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
         path: path.to_path_buf(),
         source,
     }
-}
-
-/// Order of windows in `epoch`: a permutation seeded by `(seed, epoch)`.
-fn epoch_order(n: usize, seed: u64, epoch: usize) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..n).collect();
-    let mix = seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    order.shuffle(&mut ChaCha8Rng::seed_from_u64(mix));
-    order
 }
 
 /// A batch `[b, len, 147]` of windows.
@@ -203,7 +193,7 @@ pub fn train_tokenizer(
     let total_steps = opts.max_steps.unwrap_or(steps_per_epoch * cfg.train.epochs);
 
     // On resume the normalisation comes from the checkpoint, so it cannot drift.
-    let resuming = opts.resume && ckpt_dir.join(STATE_FILE).exists();
+    let resuming = opts.resume && super::checkpoint::has_checkpoint(&ckpt_dir);
     let norm = if resuming {
         PoseNorm::load(&ckpt_dir.join(crate::tokenizer::NORM_FILE))?
     } else if cfg.train.augment {
@@ -226,38 +216,18 @@ pub fn train_tokenizer(
 
     let mut step = 0usize;
     if resuming {
-        let spath = ckpt_dir.join(STATE_FILE);
-        let text = std::fs::read_to_string(&spath).map_err(io_err(&spath))?;
-        let state: CheckpointState =
-            serde_json::from_str(&text).map_err(|e| TrainError::Checkpoint {
-                path: spath.clone(),
-                message: e.to_string(),
-            })?;
-        if state.seed != opts.seed {
-            return Err(TrainError::Checkpoint {
-                path: spath,
-                message: format!(
-                    "checkpoint was trained with --seed {}, this run has --seed {}",
-                    state.seed, opts.seed
-                ),
-            });
-        }
-        let wpath = ckpt_dir.join(crate::tokenizer::WEIGHTS_FILE);
-        varmap.load(&wpath).map_err(|e| TrainError::Checkpoint {
-            path: wpath.clone(),
-            message: e.to_string(),
-        })?;
-        let apath = ckpt_dir.join(ADAM_FILE);
-        adam.load(&apath).map_err(|e| TrainError::Checkpoint {
-            path: apath.clone(),
-            message: e.to_string(),
-        })?;
-        step = state.step;
+        step = super::checkpoint::load_checkpoint(
+            &ckpt_dir,
+            crate::tokenizer::WEIGHTS_FILE,
+            &mut varmap,
+            &mut adam,
+            opts.seed,
+        )?;
         tracing::info!(step, "resumed tokenizer training");
     }
 
     let log_path = out.join(LOSS_LOG);
-    prepare_log(&log_path, if resuming { Some(step) } else { None })?;
+    prepare_log(&log_path, LOG_HEADER, resuming.then_some(step))?;
     let mut log = OpenOptions::new()
         .append(true)
         .open(&log_path)
@@ -338,23 +308,6 @@ pub fn train_tokenizer(
     })
 }
 
-/// Creates the loss log with its header, or on resume keeps only rows up to `keep_until`.
-fn prepare_log(path: &Path, keep_until: Option<usize>) -> Result<(), TrainError> {
-    let mut text = format!("{LOG_HEADER}\n");
-    if let Some(limit) = keep_until {
-        if let Ok(old) = std::fs::read_to_string(path) {
-            for line in old.lines().skip(1) {
-                let step = line.split(',').next().and_then(|s| s.parse::<usize>().ok());
-                if step.is_some_and(|s| s <= limit) {
-                    text.push_str(line);
-                    text.push('\n');
-                }
-            }
-        }
-    }
-    std::fs::write(path, text).map_err(io_err(path))
-}
-
 fn save_checkpoint(
     dir: &Path,
     cfg: &TokenizerConfig,
@@ -365,13 +318,5 @@ fn save_checkpoint(
     seed: u64,
 ) -> Result<(), TrainError> {
     Tokenizer::save_parts(dir, cfg, norm, varmap)?;
-    let apath = dir.join(ADAM_FILE);
-    adam.save(&apath).map_err(|e| TrainError::Checkpoint {
-        path: apath.clone(),
-        message: e.to_string(),
-    })?;
-    let spath = dir.join(STATE_FILE);
-    // A two-field struct of integers always serialises.
-    let text = serde_json::to_string(&CheckpointState { step, seed }).unwrap_or_default();
-    std::fs::write(&spath, text).map_err(io_err(&spath))
+    Ok(super::checkpoint::save_run_state(dir, adam, step, seed)?)
 }
