@@ -171,6 +171,11 @@ pub struct TokenizerTrainConfig {
     /// Perturb each training window (random turn, height, lean and joint offsets; see
     /// [`crate::train::augment`]) so the codes cover real dancers' poses too.
     pub augment: bool,
+    /// With `augment`, also pose perturbations the corpus never holds: crouches (hips and
+    /// knees bent, pelvis lowered), arms raised to overhead, a bent spine
+    /// ([`crate::train::augment::augment_windows`]). Off by default (the shipped tokenizer
+    /// was trained without it).
+    pub pose_augment: bool,
 }
 
 impl Default for TokenizerTrainConfig {
@@ -186,6 +191,7 @@ impl Default for TokenizerTrainConfig {
             acceleration_weight: 0.25,
             checkpoint_every: 200,
             augment: true,
+            pose_augment: false,
         }
     }
 }

@@ -198,7 +198,12 @@ pub fn train_tokenizer(
         PoseNorm::load(&ckpt_dir.join(crate::tokenizer::NORM_FILE))?
     } else if cfg.train.augment {
         let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x7475_726e);
-        PoseNorm::from_motions(&augment::augmented_copies(clips, len, &mut rng))
+        PoseNorm::from_motions(&augment::augmented_copies(
+            clips,
+            len,
+            cfg.train.pose_augment,
+            &mut rng,
+        ))
     } else {
         PoseNorm::from_motions(clips)
     };
@@ -253,7 +258,7 @@ pub fn train_tokenizer(
             // Seeded by (seed, step): a resumed run turns its batches the same way.
             let mut rng = ChaCha8Rng::seed_from_u64(opts.seed.rotate_left(17) ^ step as u64);
             let mut data = batch_frames(clips, &batch, len);
-            augment::augment_windows(&mut data, len, &mut rng);
+            augment::augment_windows(&mut data, len, cfg.train.pose_augment, &mut rng);
             Tensor::from_vec(data, (batch.len(), len, FRAME_DIMS), &device)?
         } else {
             batch_tensor(clips, &batch, len, &device)?
