@@ -160,11 +160,24 @@ pub fn beat_track_bands(onset: &[f32], bass: &[f32], fps: f32) -> BeatTrack {
     if track.beats_s.len() < 4 || bass.len() != onset.len() {
         return track;
     }
-    let mids: Vec<f64> = track
+    let mut mids: Vec<f64> = track
         .beats_s
         .windows(2)
         .map(|w| 0.5 * (w[0] + w[1]))
         .collect();
+    // Half a beat before the first beat and after the last, where the clip has them.
+    let (first, last) = (track.beats_s[0], track.beats_s[track.beats_s.len() - 1]);
+    let (head, tail) = (
+        mids[0] - (mids[1] - mids[0]),
+        2.0 * last - mids[mids.len() - 1],
+    );
+    let end_s = frame_time_s(onset.len() as f64 - 1.0, fps);
+    if head >= 0.0 && head < first {
+        mids.insert(0, head);
+    }
+    if tail > last && tail <= end_s {
+        mids.push(tail);
+    }
     let at = |env: &[f32], beats: &[f64]| -> f32 {
         let n = env.len();
         let sum: f32 = beats
@@ -188,8 +201,7 @@ pub fn beat_track_bands(onset: &[f32], bass: &[f32], fps: f32) -> BeatTrack {
     };
     let (full_on, full_mid) = norm(at(onset, &track.beats_s), at(onset, &mids));
     let (bass_on, bass_mid) = norm(at(bass, &track.beats_s), at(bass, &mids));
-    let w = BASS_WEIGHT;
-    if full_mid + w * bass_mid > full_on + w * bass_on {
+    if full_mid + BASS_WEIGHT * bass_mid > full_on + BASS_WEIGHT * bass_on {
         tracing::debug!("beat phase moved half a beat by the bass band");
         BeatTrack {
             tempo_bpm: track.tempo_bpm,
