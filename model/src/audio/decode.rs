@@ -218,7 +218,6 @@ impl StreamDecoder {
         if self.ended {
             return Ok(false);
         }
-        let path = self.path.display().to_string();
         let packet = match self.format.next_packet() {
             Ok(Some(p)) => p,
             Ok(None) | Err(SymError::ResetRequired) => {
@@ -226,7 +225,7 @@ impl StreamDecoder {
                 return Ok(false);
             }
             Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
-                tracing::warn!(file = %path, "audio stream ends early (truncated file?)");
+                tracing::warn!(file = %self.path.display(), "audio stream ends early (truncated file?)");
                 self.ended = true;
                 return Ok(false);
             }
@@ -234,7 +233,7 @@ impl StreamDecoder {
                 if self.decoded == 0 {
                     return Err(self.decode_error(e.to_string()));
                 }
-                tracing::warn!(file = %path, error = %e, "audio stream broken; keeping what decoded");
+                tracing::warn!(file = %self.path.display(), error = %e, "audio stream broken; keeping what decoded");
                 self.ended = true;
                 return Ok(false);
             }
@@ -246,7 +245,7 @@ impl StreamDecoder {
             Ok(buf) => buf,
             // A corrupt packet: skip it, as players do.
             Err(SymError::DecodeError(msg)) => {
-                tracing::warn!(file = %path, msg, "skipping a corrupt audio packet");
+                tracing::warn!(file = %self.path.display(), msg, "skipping a corrupt audio packet");
                 return Ok(true);
             }
             Err(SymError::IoError(_)) => {
