@@ -419,9 +419,7 @@ impl DanceModel {
             .generate(
                 &music,
                 opts.genre,
-                self.start,
-                opts.sampling,
-                opts.max_repeat,
+                TokenPicker::new(opts.sampling, opts.max_repeat, self.start),
                 &mut rng,
             )
             .map_err(|e| self.gen_err(e))?;

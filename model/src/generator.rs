@@ -998,18 +998,15 @@ impl Generator {
 impl Generator {
     /// Autoregressive generation of one token pair per music chunk, streaming with
     /// [`Self::step`]: `music` holds `n · frames_per_token · feature_dim` numbers (chunk i
-    /// is the music of generated token i + 1), `first` is the seed token pair p_0.
+    /// is the music of generated token i + 1); `picker` picks each pair and starts from
+    /// the seed pair p_0 it was made with.
     /// Any length works: beyond the window the SWA rule is the sliding-window inference.
-    /// `max_repeat` is [`TokenPicker`]'s guard (0: none).
     /// Returns the n generated pairs (upper, lower), deterministic for a seeded `rng`.
-    #[allow(clippy::too_many_arguments)]
     pub fn generate<R: Rng>(
         &self,
         music: &[f32],
         genre: Option<u8>,
-        first: (u32, u32),
-        sampling: Sampling,
-        max_repeat: usize,
+        mut picker: TokenPicker,
         rng: &mut R,
     ) -> Result<Vec<(u32, u32)>> {
         let per = self.cfg.music_in_dim();
@@ -1026,8 +1023,7 @@ impl Generator {
         }
         let c = self.cfg.codebook_size;
         let mut state = self.start(genre)?;
-        let mut picker = TokenPicker::new(sampling, max_repeat, first);
-        let mut prev = first;
+        let mut prev = picker.last();
         let mut out = Vec::with_capacity(music.len() / per);
         for chunk in music.chunks_exact(per) {
             let logits = self.step(&mut state, prev.0, prev.1, chunk)?;
@@ -1153,6 +1149,11 @@ impl TokenPicker {
             masked: Vec::new(),
             scratch: Vec::new(),
         }
+    }
+
+    /// The last pair picked (the seed pair before the first pick).
+    pub fn last(&self) -> (u32, u32) {
+        (self.runs[0].0, self.runs[1].0)
     }
 
     /// The pair (upper, lower) for one step's `logits` (2 × `codebook` values).
@@ -1522,7 +1523,7 @@ mod tests {
         };
         let run = |genre, seed| {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            g.generate(&frames, genre, (0, 0), topk, 0, &mut rng)
+            g.generate(&frames, genre, TokenPicker::new(topk, 0, (0, 0)), &mut rng)
                 .unwrap()
         };
         assert_eq!(run(None, 1), run(None, 1));
@@ -1531,7 +1532,12 @@ mod tests {
         // greedy generation is the arg-max of a teacher-forced pass over its own output
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let greedy = g
-            .generate(&frames, None, (0, 0), Sampling::Greedy, 0, &mut rng)
+            .generate(
+                &frames,
+                None,
+                TokenPicker::new(Sampling::Greedy, 0, (0, 0)),
+                &mut rng,
+            )
             .unwrap();
         let dev = Device::Cpu;
         let inp: Vec<(u32, u32)> = std::iter::once((0, 0))
@@ -1566,7 +1572,12 @@ mod tests {
             assert_eq!((up, lo), greedy[i], "position {i}");
         }
         assert!(g
-            .generate(&frames[1..], None, (0, 0), topk, 0, &mut rng)
+            .generate(
+                &frames[1..],
+                None,
+                TokenPicker::new(topk, 0, (0, 0)),
+                &mut rng,
+            )
             .is_err());
     }
 
