@@ -198,14 +198,12 @@ pub fn train_tokenizer(
         PoseNorm::load(&ckpt_dir.join(crate::tokenizer::NORM_FILE))?
     } else if cfg.train.augment {
         let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x7475_726e);
-        PoseNorm::from_motions(&augment::augmented_copies(
-            clips,
-            len,
-            cfg.train.pose_augment,
-            &mut rng,
-        ))
+        PoseNorm::from_motions(
+            &augment::augmented_copies(clips, len, cfg.train.pose_augment, &mut rng),
+            cfg.root_decay(),
+        )
     } else {
-        PoseNorm::from_motions(clips)
+        PoseNorm::from_motions(clips, cfg.root_decay())
     };
     let mut varmap = VarMap::new();
     let model = TokenizerModel::init(cfg, &norm, &varmap, opts.seed, &device)?;
