@@ -44,6 +44,45 @@ fn synth_corpus_trains_a_tokenizer_that_eval_scores() {
         "--max-steps",
         "2",
     ]);
+    // a run finished at a lower rate: resume continues the log where it stopped
+    run_ok(&[
+        "train",
+        "tokenizer",
+        "--data",
+        &corpus_s,
+        "--out",
+        &model_s,
+        "--seed",
+        "1",
+        "--max-steps",
+        "3",
+        "--resume",
+        "--learning-rate",
+        "1e-4",
+    ]);
+    let log = std::fs::read_to_string(model_dir.join("loss_log.csv")).expect("loss log");
+    let steps: Vec<&str> = log
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next())
+        .collect();
+    assert_eq!(steps, ["1", "2", "3"], "{log}");
+    let bad = mathdance()
+        .args([
+            "train",
+            "tokenizer",
+            "--data",
+            &corpus_s,
+            "--out",
+            &model_s,
+            "--learning-rate",
+            "0",
+        ])
+        .output()
+        .expect("run mathdance");
+    assert_eq!(bad.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("learning_rate"), "names the rate: {err}");
     for file in [
         "tokenizer.toml",
         "norm.json",

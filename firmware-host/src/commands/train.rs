@@ -65,6 +65,10 @@ pub struct TokenizerArgs {
     /// Override the config's feature width.
     #[arg(long)]
     pub feature_dim: Option<usize>,
+    /// Override the config's learning rate (e.g. a lower one to finish a run: `--resume
+    /// --learning-rate 1e-4 --max-steps N` continues the same run at that rate).
+    #[arg(long)]
+    pub learning_rate: Option<f64>,
 }
 
 /// Runs `train …`.
@@ -89,6 +93,9 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
     }
     if let Some(f) = a.feature_dim {
         cfg.feature_dim = f;
+    }
+    if let Some(lr) = a.learning_rate {
+        cfg.train.learning_rate = lr;
     }
     if let Err(msg) = cfg.validate() {
         bail!("{}: {msg}", a.config.display());
@@ -160,6 +167,10 @@ pub struct GeneratorArgs {
     /// Stop after this many steps in total.
     #[arg(long)]
     pub max_steps: Option<usize>,
+    /// Override the config's learning rate (e.g. a lower one to finish a run: `--resume
+    /// --learning-rate 1e-4 --max-steps N` continues the same run at that rate).
+    #[arg(long)]
+    pub learning_rate: Option<f64>,
     /// Ablation: no Mamba sub-modules.
     #[arg(long)]
     pub no_mamba: bool,
@@ -190,6 +201,9 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
     let mut cfg = GeneratorConfig::load(&a.config)?;
     if let Some(e) = a.epochs {
         cfg.train.epochs = e;
+    }
+    if let Some(lr) = a.learning_rate {
+        cfg.train.learning_rate = lr;
     }
     cfg.no_mamba |= a.no_mamba;
     cfg.causal |= a.causal;
