@@ -37,7 +37,7 @@ fn train_step(c: &mut Criterion) {
     let clips: Vec<_> = (0..4)
         .map(|i| random_smooth_motion(i, 720).expect("synthetic motion"))
         .collect();
-    let norm = PoseNorm::from_motions(&clips, None);
+    let norm = PoseNorm::from_motions(&clips);
     let wins: Vec<(usize, usize)> = (0..32).map(|i| (i % 4, (i / 4) * 45)).collect();
     let x = batch_tensor(&clips, &wins, 360, &Device::Cpu).expect("batch");
     let mut group = c.benchmark_group("train_step_b32_t360");
@@ -70,7 +70,7 @@ fn train_step(c: &mut Criterion) {
 fn encode_decode(c: &mut Criterion) {
     let base = edge_config();
     let clip = random_smooth_motion(7, 360).expect("synthetic motion");
-    let norm = PoseNorm::from_motions([&clip], None);
+    let norm = PoseNorm::from_motions([&clip]);
     let mut group = c.benchmark_group("encode_decode_12s");
     for w in widths(&base) {
         let mut cfg = base.clone();

@@ -458,7 +458,6 @@ impl DanceModel {
             lower: Vec::new(),
             offset: 0,
             emitted: 0,
-            last_root: None,
         })
     }
 }
@@ -497,9 +496,6 @@ pub struct DanceStream<'m> {
     offset: usize,
     /// Tokens whose frames have been emitted.
     emitted: usize,
-    /// The root's x, z in the last frame emitted: a tokenizer that codes the root as steps
-    /// decodes each window from the origin, and the stream carries the path on from here.
-    last_root: Option<[f32; 2]>,
 }
 
 impl DanceStream<'_> {
@@ -551,30 +547,6 @@ impl DanceStream<'_> {
         self.emit(all)
     }
 
-    /// Moves `out` (decoded frames from `skip` of `window`) so its root path continues
-    /// from the last frame emitted: the window was decoded from the origin, and two paths
-    /// with the same leaky steps differ by an offset that fades by `decay` a frame.
-    fn continue_root_path(&mut self, window: &[f32], skip: usize, decay: f32, out: &mut [f32]) {
-        if let Some([x, z]) = self.last_root {
-            // The decoded frame before `out` is the one emitted last (when the window
-            // reaches back that far); otherwise the window's start, the origin.
-            let (px, pz) = match skip.checked_sub(FRAME_DIMS) {
-                Some(p) => (window[p], window[p + 2]),
-                None => (0.0, 0.0),
-            };
-            let (mut dx, mut dz) = (x - px, z - pz);
-            for frame in out.chunks_exact_mut(FRAME_DIMS) {
-                dx *= decay;
-                dz *= decay;
-                frame[0] += dx;
-                frame[2] += dz;
-            }
-        }
-        if let Some(last) = out.chunks_exact(FRAME_DIMS).last() {
-            self.last_root = Some([last[0], last[2]]);
-        }
-    }
-
     /// Decodes and returns the frames of tokens `emitted .. upto`.
     fn emit(&mut self, upto: usize) -> Result<Vec<f32>> {
         if upto <= self.emitted {
@@ -590,10 +562,7 @@ impl DanceStream<'_> {
             .decode(&self.upper[a..b], &self.lower[a..b])?;
         let skip = (self.emitted - first) * FRAMES_PER_TOKEN * FRAME_DIMS;
         let take = (upto - self.emitted) * FRAMES_PER_TOKEN * FRAME_DIMS;
-        let mut out = motion.data()[skip..skip + take].to_vec();
-        if let Some(decay) = self.model.tokenizer.config().root_decay() {
-            self.continue_root_path(motion.data(), skip, decay, &mut out);
-        }
+        let out = motion.data()[skip..skip + take].to_vec();
         self.emitted = upto;
         // Drop tokens no future window reaches.
         let keep_from = self.emitted.saturating_sub(ctx);
@@ -611,7 +580,7 @@ impl DanceStream<'_> {
 pub(crate) mod tests {
     use super::*;
     use crate::generator::GeneratorTrainConfig;
-    use crate::tokenizer::{QuantizerKind, RootEncoding};
+    use crate::tokenizer::QuantizerKind;
     use candle_core::DType;
     use candle_nn::VarBuilder;
 
@@ -733,14 +702,8 @@ pub(crate) mod tests {
 
     #[test]
     fn stream_matches_generate_with_fixed_latency() {
-        for root in [RootEncoding::Absolute, RootEncoding::Velocity] {
-            let (mut t, g) = tiny_configs();
-            t.root = root;
-            stream_matches_generate(&DanceModel::random(&t, &g, 2).unwrap());
-        }
-    }
-
-    fn stream_matches_generate(m: &DanceModel) {
+        let (t, g) = tiny_configs();
+        let m = DanceModel::random(&t, &g, 2).unwrap();
         let n_tok = 20; // beyond the generator's window (6) and the stream's token buffer
         let f = features(n_tok * 8, 35);
         let opts = GenerateOptions {
@@ -766,11 +729,10 @@ pub(crate) mod tests {
         got.extend(s.flush().unwrap());
         assert!(s.flush().unwrap().is_empty());
         assert_eq!(got.len(), full.data().len());
-        // relative to the value: a root path summed from steps grows with the frames
         let diff = got
             .iter()
             .zip(full.data())
-            .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+            .map(|(a, b)| (a - b).abs())
             .fold(0.0f32, f32::max);
         assert!(diff <= 1e-4, "stream differs from generate by {diff}");
     }

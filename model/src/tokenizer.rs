@@ -100,22 +100,6 @@ pub enum QuantizerKind {
     Vq,
 }
 
-/// How the root's horizontal position (x, z) enters the networks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum RootEncoding {
-    /// Absolute x and z, the 147-dim frame as it is (the paper's input).
-    #[default]
-    Absolute,
-    /// Leaky per-frame steps of x and z: `s[t] = p[t] − λ·p[t−1]` (`p[−1] = p[0]`,
-    /// λ = 1 − 1/`root_time_constant`); decoding runs `p[t] = λ·p[t−1] + s[t]`. The codes
-    /// then spend little on where on the floor the dancer stands and mostly on how the body
-    /// travels (which the legs' codes largely carry), and an error in a decoded step fades
-    /// over the time constant instead of shifting the rest of the dance (pure steps,
-    /// λ = 1, drifted by 0.38 m over a minute).
-    Velocity,
-}
-
 /// Sizes of the tokenizer: the `[tokenizer]` table of `configs/model/*.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -138,12 +122,6 @@ pub struct TokenizerConfig {
     /// Codebook entries of the VQ ablation (paper comparison: 1000, like FSQ).
     #[serde(default = "default_vq_codes")]
     pub vq_codes: usize,
-    /// `absolute` (default) or `velocity`: how the root's x, z are coded.
-    #[serde(default)]
-    pub root: RootEncoding,
-    /// With `root = "velocity"`: frames over which a decoded step's error fades (≥ 1).
-    #[serde(default = "default_root_time_constant")]
-    pub root_time_constant: f32,
     /// Channels per VQ code (defaults to the FSQ channel count: same encoder/decoder).
     #[serde(default)]
     pub vq_code_dim: Option<usize>,
@@ -161,10 +139,6 @@ fn default_kernel() -> usize {
 fn default_decoder_kernel() -> usize {
     3
 }
-fn default_root_time_constant() -> f32 {
-    60.0
-}
-
 fn default_vq_codes() -> usize {
     1000
 }
@@ -298,12 +272,6 @@ impl TokenizerConfig {
         if self.vq_codes == 0 || self.vq_codes > u16::MAX as usize + 1 {
             return Err("tokenizer.vq_codes must be in 1..=65536".into());
         }
-        if !(self.root_time_constant >= 1.0 && self.root_time_constant.is_finite()) {
-            return Err(format!(
-                "tokenizer.root_time_constant = {} must be a finite number of frames ≥ 1",
-                self.root_time_constant
-            ));
-        }
         if self.vq_code_dim == Some(0) {
             return Err("tokenizer.vq_code_dim must be positive".into());
         }
@@ -321,14 +289,6 @@ impl TokenizerConfig {
             return Err("tokenizer.train.beta1/beta2 must be in [0, 1)".into());
         }
         Ok(())
-    }
-
-    /// λ of [`RootEncoding::Velocity`]'s leaky steps; `None` for absolute positions.
-    pub fn root_decay(&self) -> Option<f32> {
-        match self.root {
-            RootEncoding::Absolute => None,
-            RootEncoding::Velocity => Some(1.0 - 1.0 / self.root_time_constant),
-        }
     }
 
     /// Latent channels per token for the configured quantizer.
@@ -374,27 +334,13 @@ impl PoseNorm {
         }
     }
 
-    /// Statistics of all frames of `motions`, in the representation the networks see:
-    /// with `root_decay` (see [`TokenizerConfig::root_decay`]) the root's leaky steps.
-    pub fn from_motions<'a>(
-        motions: impl IntoIterator<Item = &'a Motion>,
-        root_decay: Option<f32>,
-    ) -> Self {
+    /// Statistics of all frames of `motions`.
+    pub fn from_motions<'a>(motions: impl IntoIterator<Item = &'a Motion>) -> Self {
         let mut sum = vec![0f64; FRAME_DIMS];
         let mut sq = vec![0f64; FRAME_DIMS];
         let mut n = 0usize;
         for m in motions {
-            let steps;
-            let data = match root_decay {
-                None => m.data(),
-                Some(decay) => {
-                    let mut d = m.data().to_vec();
-                    root_to_steps(&mut d, decay);
-                    steps = d;
-                    &steps
-                }
-            };
-            for frame in data.chunks_exact(FRAME_DIMS) {
+            for frame in m.data().chunks_exact(FRAME_DIMS) {
                 for (i, &v) in frame.iter().enumerate() {
                     sum[i] += v as f64;
                     sq[i] += (v as f64) * (v as f64);
@@ -465,33 +411,6 @@ impl PoseNorm {
             path: path.to_path_buf(),
             source,
         })
-    }
-}
-
-/// Rewrites raw frames (row-major, 147 a frame) in place so the root's x and z are
-/// leaky steps `p[t] − decay·p[t−1]`, with `p[−1] = p[0]` ([`RootEncoding::Velocity`]).
-pub fn root_to_steps(data: &mut [f32], decay: f32) {
-    let t = data.len() / FRAME_DIMS;
-    for i in (1..t).rev() {
-        for k in [0, 2] {
-            data[i * FRAME_DIMS + k] -= decay * data[(i - 1) * FRAME_DIMS + k];
-        }
-    }
-    if t > 0 {
-        data[0] *= 1.0 - decay;
-        data[2] *= 1.0 - decay;
-    }
-}
-
-/// The inverse of [`root_to_steps`]: `p[t] = decay·p[t−1] + s[t]` in place, from
-/// `p[−1] = start`.
-pub fn root_from_steps(data: &mut [f32], start: [f32; 2], decay: f32) {
-    let mut pos = start;
-    for frame in data.chunks_exact_mut(FRAME_DIMS) {
-        pos[0] = decay * pos[0] + frame[0];
-        pos[1] = decay * pos[1] + frame[2];
-        frame[0] = pos[0];
-        frame[2] = pos[1];
     }
 }
 
@@ -691,9 +610,6 @@ pub struct TokenizerModel {
     lower: Branch,
     /// Maps `[upper dims ++ lower dims]` back to frame order.
     unpermute: Tensor,
-    /// `[1, 0, 1]` and `[0, 1, 0]` over the root's x, y, z (for [`RootEncoding::Velocity`]).
-    xz_mask: Tensor,
-    y_mask: Tensor,
     fk: FkTensor,
     device: Device,
 }
@@ -720,8 +636,6 @@ impl TokenizerModel {
             upper: Branch::new(up, cfg, vb.pp("upper"))?,
             lower: Branch::new(lo, cfg, vb.pp("lower"))?,
             unpermute: Tensor::from_vec(unpermute, FRAME_DIMS, &device)?,
-            xz_mask: Tensor::new(&[1f32, 0.0, 1.0], &device)?,
-            y_mask: Tensor::new(&[0f32, 1.0, 0.0], &device)?,
             fk: FkTensor::new(&Skeleton::smpl_neutral(), &device)?,
             device,
         })
@@ -754,56 +668,8 @@ impl TokenizerModel {
         &self.device
     }
 
-    /// Raw frames `[b, t, 147]` → the networks' (normalised) input.
     fn normalise(&self, frames: &Tensor) -> candle_core::Result<Tensor> {
-        let rep = match self.cfg.root_decay() {
-            None => frames.clone(),
-            Some(decay) => self.to_steps(frames, decay)?,
-        };
-        rep.broadcast_sub(&self.mean)?.broadcast_div(&self.std)
-    }
-
-    /// The graph form of [`root_to_steps`].
-    fn to_steps(&self, frames: &Tensor, decay: f32) -> candle_core::Result<Tensor> {
-        let t = frames.dim(1)?;
-        let root = frames.narrow(2, 0, 3)?;
-        let prev = if t > 1 {
-            Tensor::cat(&[root.narrow(1, 0, 1)?, root.narrow(1, 0, t - 1)?], 1)?
-        } else {
-            root.clone()
-        };
-        let mixed = ((&root - (prev * decay as f64)?)?.broadcast_mul(&self.xz_mask)?
-            + root.broadcast_mul(&self.y_mask)?)?;
-        Tensor::cat(&[mixed, frames.narrow(2, 3, FRAME_DIMS - 3)?], 2)
-    }
-
-    /// The graph form of [`root_from_steps`], each sequence starting from `start`'s
-    /// (`[b, 1, 147]` raw frames) root. A `t × t` matrix product: for training windows,
-    /// not whole songs.
-    fn from_steps(&self, rep: &Tensor, start: &Tensor, decay: f32) -> candle_core::Result<Tensor> {
-        let t = rep.dim(1)?;
-        // p[t] = Σ_{s ≤ t} decay^(t−s)·step[s] + decay^(t+1)·start
-        let mut kernel = vec![0f32; t * t];
-        for s in 0..t {
-            let mut w = 1.0;
-            for u in s..t {
-                kernel[s * t + u] = w;
-                w *= decay;
-            }
-        }
-        let kernel = Tensor::from_vec(kernel, (t, t), &self.device)?;
-        let carry: Vec<f32> = (1..=t).map(|k| decay.powi(k as i32)).collect();
-        let carry = Tensor::from_vec(carry, (1, t, 1), &self.device)?;
-        let root = rep.narrow(2, 0, 3)?;
-        let origin = start.narrow(2, 0, 3)?.broadcast_mul(&self.xz_mask)?;
-        let summed = root
-            .transpose(1, 2)?
-            .contiguous()?
-            .broadcast_matmul(&kernel)?
-            .transpose(1, 2)?;
-        let pos = (summed + carry.broadcast_mul(&origin)?)?;
-        let mixed = (pos.broadcast_mul(&self.xz_mask)? + root.broadcast_mul(&self.y_mask)?)?;
-        Tensor::cat(&[mixed, rep.narrow(2, 3, FRAME_DIMS - 3)?], 2)
+        frames.broadcast_sub(&self.mean)?.broadcast_div(&self.std)
     }
 
     fn denormalise(&self, frames: &Tensor) -> candle_core::Result<Tensor> {
@@ -828,13 +694,10 @@ impl TokenizerModel {
             .forward(&x.index_select(&self.lower.dims, 2)?)?;
         let qu = self.upper.quantize(&zu)?;
         let ql = self.lower.quantize(&zl)?;
-        let mut out = self.merge(
+        let out = self.merge(
             &self.upper.decoder.forward(&qu.codes)?,
             &self.lower.decoder.forward(&ql.codes)?,
         )?;
-        if let Some(decay) = self.cfg.root_decay() {
-            out = self.from_steps(&out, &frames.narrow(1, 0, 1)?, decay)?;
-        }
         let vq_loss = match (qu.loss, ql.loss) {
             (Some(a), Some(b)) => Some((a + b)?),
             _ => None,
@@ -865,25 +728,13 @@ impl TokenizerModel {
     }
 
     /// Frames `[1, 8n, 147]` (raw units) decoded from `n` upper and lower code indices.
-    /// With [`RootEncoding::Velocity`] the root starts at x = z = 0.
     pub fn decode_indices(&self, upper: &[u16], lower: &[u16]) -> candle_core::Result<Tensor> {
         let cu = self.upper.lookup(upper, &self.device)?.unsqueeze(0)?;
         let cl = self.lower.lookup(lower, &self.device)?.unsqueeze(0)?;
-        let out = self.merge(
+        self.merge(
             &self.upper.decoder.forward(&cu)?,
             &self.lower.decoder.forward(&cl)?,
-        )?;
-        match self.cfg.root_decay() {
-            None => Ok(out),
-            Some(decay) => {
-                // Summed here rather than in the graph: a song's frames would make the
-                // graph's t × t sum matrix too large.
-                let shape = out.shape().clone();
-                let mut data: Vec<f32> = out.flatten_all()?.to_vec1()?;
-                root_from_steps(&mut data, [0.0, 0.0], decay);
-                Tensor::from_vec(data, shape, &self.device)
-            }
-        }
+        )
     }
 
     /// The paper's reconstruction loss of frames `[b, t, 147]` (raw units).

@@ -7,9 +7,8 @@ use model::eval_tokenizer::{evaluate, motion_errors};
 use model::fk_tensor::FkTensor;
 use model::fsq::Fsq;
 use model::tokenizer::{
-    root_from_steps, root_to_steps, PoseNorm, QuantizerKind, RootEncoding, Tokenizer,
-    TokenizerConfig, TokenizerError, TokenizerModel, TokenizerTrainConfig, CONFIG_FILE,
-    WEIGHTS_FILE,
+    PoseNorm, QuantizerKind, Tokenizer, TokenizerConfig, TokenizerError, TokenizerModel,
+    TokenizerTrainConfig, CONFIG_FILE, WEIGHTS_FILE,
 };
 use model::train::random_smooth_motion;
 use model::train::tokenizer::{batch_tensor, train_tokenizer, TrainOptions};
@@ -27,8 +26,6 @@ fn tiny_config(quantizer: QuantizerKind) -> TokenizerConfig {
         quantizer,
         vq_codes: 1000,
         vq_code_dim: None,
-        root: RootEncoding::Absolute,
-        root_time_constant: 60.0,
         vq_commitment: 0.25,
         train: TokenizerTrainConfig {
             batch_size: 4,
@@ -99,7 +96,7 @@ fn batch_gradient_is_the_sum_of_item_gradients() {
     // gradient is wrong for batch > 1, which silently stalls training).
     let cfg = tiny_config(QuantizerKind::Fsq);
     let data = clips(2, 64);
-    let norm = PoseNorm::from_motions(&data, cfg.root_decay());
+    let norm = PoseNorm::from_motions(&data);
     let varmap = VarMap::new();
     let model = TokenizerModel::init(&cfg, &norm, &varmap, 2, &Device::Cpu).unwrap();
     let sq_err = |w: &[(usize, usize)]| {
@@ -136,9 +133,10 @@ fn batch_gradient_is_the_sum_of_item_gradients() {
     }
 }
 
-fn assert_every_parameter_gets_a_gradient(cfg: TokenizerConfig) {
+fn assert_every_parameter_gets_a_gradient(quantizer: QuantizerKind) {
+    let cfg = tiny_config(quantizer);
     let data = clips(2, 64);
-    let norm = PoseNorm::from_motions(&data, cfg.root_decay());
+    let norm = PoseNorm::from_motions(&data);
     let varmap = VarMap::new();
     let model = TokenizerModel::init(&cfg, &norm, &varmap, 1, &Device::Cpu).unwrap();
     let x = batch_tensor(&data, &[(0, 0), (1, 0)], 64, &Device::Cpu).unwrap();
@@ -169,19 +167,12 @@ fn assert_every_parameter_gets_a_gradient(cfg: TokenizerConfig) {
 
 #[test]
 fn every_fsq_tokenizer_parameter_receives_a_gradient() {
-    assert_every_parameter_gets_a_gradient(tiny_config(QuantizerKind::Fsq));
-}
-
-#[test]
-fn every_velocity_root_tokenizer_parameter_receives_a_gradient() {
-    let mut cfg = tiny_config(QuantizerKind::Fsq);
-    cfg.root = RootEncoding::Velocity;
-    assert_every_parameter_gets_a_gradient(cfg);
+    assert_every_parameter_gets_a_gradient(QuantizerKind::Fsq);
 }
 
 #[test]
 fn every_vq_tokenizer_parameter_receives_a_gradient() {
-    assert_every_parameter_gets_a_gradient(tiny_config(QuantizerKind::Vq));
+    assert_every_parameter_gets_a_gradient(QuantizerKind::Vq);
 }
 
 #[test]
@@ -259,7 +250,7 @@ fn training_is_deterministic_and_resume_replays_the_same_steps() {
 
 fn saved_random_tokenizer(dir: &std::path::Path, cfg: &TokenizerConfig) -> Tokenizer {
     let data = clips(1, 64);
-    let norm = PoseNorm::from_motions(&data, cfg.root_decay());
+    let norm = PoseNorm::from_motions(&data);
     let varmap = VarMap::new();
     TokenizerModel::init(cfg, &norm, &varmap, 5, &Device::Cpu).unwrap();
     Tokenizer::save_parts(dir, cfg, &norm, &varmap).unwrap();
@@ -282,78 +273,6 @@ fn encode_and_decode_any_length_with_8_frames_per_token() {
     }
     let empty = Motion::new(30.0, vec![]).unwrap();
     assert_eq!(tok.encode(&empty).unwrap(), (vec![], vec![]));
-}
-
-/// `m` moved on the floor by (dx, dz).
-fn moved(m: &Motion, dx: f32, dz: f32) -> Motion {
-    let mut data = m.data().to_vec();
-    for f in data.chunks_exact_mut(FRAME_DIMS) {
-        f[0] += dx;
-        f[2] += dz;
-    }
-    Motion::new(m.fps(), data).unwrap()
-}
-
-#[test]
-fn root_steps_round_trip() {
-    let m = random_smooth_motion(4, 20).unwrap();
-    let mut d = m.data().to_vec();
-    root_to_steps(&mut d, 0.9);
-    let f = |i: usize, k: usize| m.data()[i * FRAME_DIMS + k];
-    assert!((d[0] - 0.1 * f(0, 0)).abs() < 1e-6);
-    assert!((d[5 * FRAME_DIMS + 2] - (f(5, 2) - 0.9 * f(4, 2))).abs() < 1e-6);
-    assert_eq!(d[5 * FRAME_DIMS + 1], f(5, 1), "height stays absolute");
-    assert_eq!(
-        d[FRAME_DIMS + 3..2 * FRAME_DIMS],
-        m.data()[FRAME_DIMS + 3..2 * FRAME_DIMS]
-    );
-    root_from_steps(&mut d, [f(0, 0), f(0, 2)], 0.9);
-    for (a, b) in d.iter().zip(m.data()) {
-        assert!((a - b).abs() < 1e-5, "{a} vs {b}");
-    }
-}
-
-#[test]
-fn velocity_root_decodes_as_the_training_graph_does_and_where_the_dancer_stood() {
-    let mut cfg = tiny_config(QuantizerKind::Fsq);
-    cfg.root = RootEncoding::Velocity;
-    let dir = tempfile::tempdir().unwrap();
-    let tok = saved_random_tokenizer(dir.path(), &cfg);
-    let m = random_smooth_motion(3, 64).unwrap();
-    let (f0x, f0z) = (m.frame(0)[0], m.frame(0)[2]);
-    let centred = moved(&m, -f0x, -f0z);
-    let codes = tok.encode(&centred).unwrap();
-
-    // Decoding (summed on the CPU from the origin) is the training graph's reconstruction
-    // (summed in the graph from the window's first frame).
-    let decoded = tok.decode(&codes.0, &codes.1).unwrap();
-    let x = Tensor::from_vec(centred.data().to_vec(), (1, 64, FRAME_DIMS), &Device::Cpu).unwrap();
-    let graph: Vec<f32> = tok
-        .model()
-        .reconstruct(&x)
-        .unwrap()
-        .frames
-        .flatten_all()
-        .unwrap()
-        .to_vec1()
-        .unwrap();
-    for (i, (a, b)) in graph.iter().zip(decoded.data()).enumerate() {
-        // decode also Gram-Schmidt-cleans the 6D rows; the root is compared exactly.
-        if i % FRAME_DIMS < 3 {
-            assert!((a - b).abs() < 1e-4, "dim {i}: graph {a} vs decode {b}");
-        }
-    }
-    // reconstruct puts the path back where the dancer stood
-    let r = tok.reconstruct(&moved(&m, 1.5, -0.7)).unwrap();
-    let r0 = tok.reconstruct(&centred).unwrap();
-    for (a, b) in r
-        .data()
-        .chunks_exact(FRAME_DIMS)
-        .zip(r0.data().chunks_exact(FRAME_DIMS))
-    {
-        assert!((a[0] - b[0] - (1.5 + f0x)).abs() < 1e-4);
-        assert!((a[2] - b[2] - (-0.7 + f0z)).abs() < 1e-4);
-    }
 }
 
 #[test]
@@ -480,16 +399,6 @@ fn edge_and_paper_configs_parse() {
     assert_eq!(paper.tokens_per_window(), 45);
     assert_eq!(edge.codebook_size(), 1000);
     assert_eq!((paper.train.beta1, paper.train.beta2), (0.5, 0.99));
-    // a bad root time constant is named
-    let text = std::fs::read_to_string(root.join("edge.toml"))
-        .unwrap()
-        .replace(
-            "[tokenizer]\n",
-            "[tokenizer]\nroot = \"velocity\"\nroot_time_constant = 0.5\n",
-        );
-    let e = TokenizerConfig::from_toml_str(&text, std::path::Path::new("e.toml")).unwrap_err();
-    assert!(e.to_string().contains("root_time_constant"), "{e}");
-    assert!(matches!(e, TokenizerError::Config { .. }));
 }
 
 /// Central finite difference of `f` at `x` along coordinate `i`.

@@ -198,12 +198,14 @@ pub fn train_tokenizer(
         PoseNorm::load(&ckpt_dir.join(crate::tokenizer::NORM_FILE))?
     } else if cfg.train.augment {
         let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x7475_726e);
-        PoseNorm::from_motions(
-            &augment::augmented_copies(clips, len, cfg.train.pose_augment, &mut rng),
-            cfg.root_decay(),
-        )
+        PoseNorm::from_motions(&augment::augmented_copies(
+            clips,
+            len,
+            cfg.train.pose_augment,
+            &mut rng,
+        ))
     } else {
-        PoseNorm::from_motions(clips, cfg.root_decay())
+        PoseNorm::from_motions(clips)
     };
     let mut varmap = VarMap::new();
     let model = TokenizerModel::init(cfg, &norm, &varmap, opts.seed, &device)?;
