@@ -67,22 +67,6 @@ fn synth_corpus_trains_a_tokenizer_that_eval_scores() {
         .filter_map(|l| l.split(',').next())
         .collect();
     assert_eq!(steps, ["1", "2", "3"], "{log}");
-    let bad = mathdance()
-        .args([
-            "train",
-            "tokenizer",
-            "--data",
-            &corpus_s,
-            "--out",
-            &model_s,
-            "--learning-rate",
-            "0",
-        ])
-        .output()
-        .expect("run mathdance");
-    assert_eq!(bad.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(err.contains("learning_rate"), "names the rate: {err}");
     for file in [
         "tokenizer.toml",
         "norm.json",
@@ -125,21 +109,47 @@ fn synth_corpus_trains_a_tokenizer_that_eval_scores() {
     }
 }
 
+/// Runs mathdance expecting exit code 1 and a one-line error; returns the line.
+fn run_err(args: &[&str]) -> String {
+    let out = mathdance().args(args).output().expect("run mathdance");
+    assert_eq!(out.status.code(), Some(1), "mathdance {args:?}");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    err
+}
+
 #[test]
 fn train_on_a_missing_dataset_is_one_line_naming_the_folder() {
-    let out = mathdance()
-        .args([
+    let err = run_err(&[
+        "train",
+        "tokenizer",
+        "--data",
+        "no/such/corpus",
+        "--out",
+        "/tmp/x",
+    ]);
+    assert!(err.contains("no/such/corpus"), "names the folder: {err}");
+}
+
+#[test]
+fn a_bad_learning_rate_is_one_line_naming_it() {
+    for stage in ["tokenizer", "generator"] {
+        let mut args = vec![
             "train",
-            "tokenizer",
+            stage,
             "--data",
             "no/such/corpus",
             "--out",
             "/tmp/x",
-        ])
-        .output()
-        .expect("run mathdance");
-    assert_eq!(out.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
-    assert!(err.contains("no/such/corpus"), "names the folder: {err}");
+        ];
+        if stage == "generator" {
+            args.extend(["--tokenizer", "no/such/tokenizer"]);
+        }
+        args.extend(["--learning-rate", "0"]);
+        let err = run_err(&args);
+        assert!(
+            err.contains("learning_rate"),
+            "{stage}: names the rate: {err}"
+        );
+    }
 }
