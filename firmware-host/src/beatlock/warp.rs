@@ -239,7 +239,10 @@ impl BeatWarp {
             self.copy_frame(m, frame);
         }
         // Motion no later frame can reach: anything before the current anchor.
-        let keep_from = (a.mot.floor() as usize).saturating_sub(2);
+        // Never past the last frame pushed: a forced mapping may run beyond the motion.
+        let keep_from = (a.mot.floor() as usize)
+            .saturating_sub(2)
+            .min(total.saturating_sub(1));
         if keep_from > self.first + 256 {
             let drop = keep_from - self.first;
             self.motion.drain(..drop * FRAME_DIMS);
@@ -467,5 +470,25 @@ mod tests {
         }
         assert!(w.stats().late_frames > 0);
         assert!(f.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn forcing_far_past_the_end_of_the_motion_holds_its_last_frame() {
+        // The output runs three times as long as the motion (a generator that stopped):
+        // the mapping leaves the motion behind, and every frame holds the last one.
+        let beats = KnownBeats::new((1..200).map(|k| k as f64 * 0.5).collect());
+        for max_rate in [1.6, 2.0] {
+            let cfg = WarpConfig {
+                max_rate,
+                ..WarpConfig::default()
+            };
+            let mut w = BeatWarp::new(cfg, 0.0);
+            let motion = pulsing(300, 15.0, 0.0);
+            w.push_motion(&motion);
+            let out = run(&mut w, &beats, 900);
+            let last = &motion[299 * FRAME_DIMS..];
+            assert_eq!(&out[899 * FRAME_DIMS..], last, "max_rate {max_rate}");
+            assert!(w.stats().late_frames > 500, "{:?}", w.stats());
+        }
     }
 }
