@@ -142,3 +142,56 @@ fn generate_refuses_bad_requests_in_one_line() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// BAS (model::metrics::bas) of a written .npy dance against beats in seconds.
+fn bas_of(path: &std::path::Path, beats_s: &[f64]) -> f64 {
+    let m = retarget::read_npy(path).expect("npy");
+    let skel = retarget::Skeleton::smpl_neutral();
+    let p = model::metrics::joints::joint_positions(&skel, &m).expect("positions");
+    model::metrics::bas::bas(&p, beats_s, 30.0).expect("BAS")
+}
+
+/// By default `generate` time-warps the trained model's dance so its accents land on the
+/// beat (`--no-beat-lock` writes the network's motion as is), and keeps dancing to the
+/// last frame rather than holding a pose while the warp waits for motion.
+#[test]
+fn generate_locks_the_default_dance_onto_the_beats() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (audio, beats) = model::audio::synth::drum_track(120.0, 20.0, 22_050, 0.25);
+    let track = dir.path().join("drums.wav");
+    model::synth::music::wav::write_wav(&track, &audio.samples, audio.sample_rate)
+        .expect("write track");
+    let frames = 540;
+    let mut scores = Vec::new();
+    for flag in [None, Some("--no-beat-lock")] {
+        let path = dir.path().join(format!("dance{}.npy", scores.len()));
+        let out = mathdance()
+            .arg("generate")
+            .arg(&track)
+            .arg("-o")
+            .arg(&path)
+            .args(["--frames", &frames.to_string(), "--seed", "0"])
+            .args(flag)
+            .output()
+            .expect("run mathdance");
+        assert!(out.status.success(), "generate failed: {}", stderr(&out));
+        let m = retarget::read_npy(&path).expect("npy");
+        assert_eq!(m.num_frames(), frames);
+        // Still moving over the last second.
+        let last = m.slice(frames - 30, frames);
+        let first = last.frame(0);
+        assert!(
+            (1..30).any(|t| last
+                .frame(t)
+                .iter()
+                .zip(first)
+                .any(|(a, b)| (a - b).abs() > 1e-3)),
+            "{flag:?}: the last second holds one pose"
+        );
+        scores.push(bas_of(&path, &beats));
+    }
+    let (locked, raw) = (scores[0], scores[1]);
+    eprintln!("BAS locked {locked:.3}, raw {raw:.3}");
+    assert!(locked >= 0.45, "BAS {locked:.3} < 0.45");
+    assert!(locked >= raw + 0.15, "locked {locked:.3} vs raw {raw:.3}");
+}

@@ -1,15 +1,19 @@
 //! Motion accents found as they stream in: local minima of the Gaussian-smoothed joint
-//! rotation speed (the moments a dancer "hits" a pose), the same kind of event the beat
-//! alignment score (model::metrics::bas) looks for.
+//! speed (the moments a dancer "hits" a pose), the same events the beat alignment score
+//! (model::metrics::bas) counts.
 
-use retarget::FRAME_DIMS;
+use glam::Vec3;
+use retarget::fk::forward_kinematics_into;
+use retarget::{FkFrame, Pose, Skeleton, FRAME_DIMS, NUM_JOINTS};
 use std::collections::VecDeque;
 
 /// Streaming detector of speed minima over SMPL frames.
 ///
-/// The speed of frame `i` is the L2 norm of the change of its 6D joint rotations from
-/// frame `i − 1` (the root translation is left out: a servo rig does not travel). The
-/// speeds are smoothed with a Gaussian of `sigma` frames truncated at 2σ, so a minimum at
+/// The speed of frame `i` is the mean distance its 24 joints moved from frame `i − 1`
+/// (forward kinematics on the neutral SMPL skeleton, root translation included), as BAS
+/// measures it: an accent is when the whole body, hands and feet most, comes to rest,
+/// which the 6D rotation channels alone weigh wrongly (a wrist counts as much as a hip).
+/// The speeds are smoothed with a Gaussian of `sigma` frames truncated at 2σ, so a minimum at
 /// frame `i` is final once frame `i + 2σ + 1` has arrived.
 #[derive(Debug, Clone)]
 pub struct MinimaDetector {
@@ -20,7 +24,10 @@ pub struct MinimaDetector {
     first_speed: usize,
     /// Smoothed speeds of the last two finished frames, and the index of the newer one.
     last_two: Option<(f64, f64, usize)>,
-    prev_frame: Option<[f32; FRAME_DIMS]>,
+    skeleton: Skeleton,
+    pose: Pose,
+    fk: FkFrame,
+    prev_positions: Option<[Vec3; NUM_JOINTS]>,
     frames: usize,
     minima: VecDeque<usize>,
 }
@@ -44,7 +51,10 @@ impl MinimaDetector {
             speeds: VecDeque::new(),
             first_speed: 1,
             last_two: None,
-            prev_frame: None,
+            skeleton: Skeleton::smpl_neutral(),
+            pose: Pose::rest(),
+            fk: FkFrame::default(),
+            prev_positions: None,
             frames: 0,
             minima: VecDeque::new(),
         }
@@ -65,16 +75,25 @@ impl MinimaDetector {
         let mut cur = [0f32; FRAME_DIMS];
         let n = frame.len().min(FRAME_DIMS);
         cur[..n].copy_from_slice(&frame[..n]);
-        if let Some(prev) = &self.prev_frame {
-            let s: f64 = cur[3..]
+        self.pose.set_from_frame(&cur);
+        forward_kinematics_into(
+            &self.skeleton,
+            self.pose.root,
+            &self.pose.local,
+            &mut self.fk,
+        );
+        if let Some(prev) = &self.prev_positions {
+            let s: f64 = self
+                .fk
+                .positions
                 .iter()
-                .zip(&prev[3..])
-                .map(|(a, b)| f64::from(a - b).powi(2))
+                .zip(prev)
+                .map(|(a, b)| f64::from(a.distance(*b)))
                 .sum::<f64>()
-                .sqrt();
+                / NUM_JOINTS as f64;
             self.speeds.push_back(if s.is_finite() { s } else { 0.0 });
         }
-        self.prev_frame = Some(cur);
+        self.prev_positions = Some(self.fk.positions);
         self.frames += 1;
         // Smooth the speed of frame `c` once frames up to c + radius exist (edges clamp).
         while let Some(c) = self.next_centre() {
@@ -133,10 +152,10 @@ impl MinimaDetector {
 mod tests {
     use super::*;
 
-    /// A frame whose rotation channels sit at `x` (speed = |Δx|·√144).
+    /// The rest pose moved to `x` along X (every joint's speed is |Δx|).
     fn frame(x: f32) -> Vec<f32> {
-        let mut f = vec![0.0; FRAME_DIMS];
-        f[3..].iter_mut().for_each(|v| *v = x);
+        let mut f = Pose::rest().to_frame().to_vec();
+        f[0] = x;
         f
     }
 

@@ -87,7 +87,7 @@ pub struct GeneratorArgs {
     pub random_seed: u64,
     #[command(flatten)]
     pub sampling: super::model_arg::SamplingArgs,
-    /// Print {"gt": {…}, "random": {…}, "model": {…}} instead of a table.
+    /// Print {"gt": {…}, "random": {…}, "model": {…}, "locked": {…}} instead of a table.
     #[arg(long)]
     pub json: bool,
 }
@@ -207,23 +207,32 @@ fn dataset_test_clips(data: &Path, frames: usize) -> Result<Vec<TestClip>> {
         .collect()
 }
 
-/// The model row's dances, one per test clip, generated from its music (and its genre,
-/// when known, as the paper conditions on it).
+/// The model's dances, one per test clip, generated from its music (and its genre, when
+/// known, as the paper conditions on it): as the network produces them (row `model`,
+/// the paper's comparison), and time-warped onto the clip's tracked beats as `generate`,
+/// `replay` and `live` play them (row `locked`).
 fn model_dances(
     dir: Option<&Path>,
     clips: &[TestClip],
     sampling: &super::model_arg::SamplingArgs,
-) -> Result<Vec<Motion>> {
+) -> Result<(Vec<Motion>, Vec<Motion>)> {
     let model = super::generate::load_model(dir)?;
-    clips
-        .iter()
-        .map(|c| {
-            let opts = sampling.options(c.genre)?;
+    let mut raw = Vec::with_capacity(clips.len());
+    let mut locked = Vec::with_capacity(clips.len());
+    for c in clips {
+        let opts = sampling.options(c.genre)?;
+        let what = || format!("generating a dance for test clip {}", c.name);
+        raw.push(
             model
                 .generate(&c.music, c.frames(), &opts)
-                .with_context(|| format!("generating a dance for test clip {}", c.name))
-        })
-        .collect()
+                .with_context(what)?,
+        );
+        locked.push(
+            super::generate::beat_locked_dance(&model, &c.music, c.frames(), &c.beats_s, &opts)
+                .with_context(what)?,
+        );
+    }
+    Ok((raw, locked))
 }
 
 fn format_table(rows: &[(&str, &MetricsRow)]) -> String {
@@ -269,14 +278,18 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
     };
     let gt: Vec<Motion> = clips.iter().map(|c| c.motion.clone()).collect();
     let random = random_dances(&clips, a.random_seed)?;
-    let generated = model_dances(a.model.as_deref(), &clips, &a.sampling)?;
-    let rows: Vec<(&str, &[Motion])> =
-        vec![("gt", &gt), ("random", &random), ("model", &generated)];
+    let (generated, locked) = model_dances(a.model.as_deref(), &clips, &a.sampling)?;
+    let rows: Vec<(&str, &[Motion])> = vec![
+        ("gt", &gt),
+        ("random", &random),
+        ("model", &generated),
+        ("locked", &locked),
+    ];
     let table = metrics_table(&clips, &rows, Some(&evaluator))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&table)?);
     } else {
-        let ordered: Vec<(&str, &MetricsRow)> = ["gt", "random", "model"]
+        let ordered: Vec<(&str, &MetricsRow)> = ["gt", "random", "model", "locked"]
             .iter()
             .filter_map(|n| table.get(*n).map(|r| (*n, r)))
             .collect();

@@ -50,10 +50,10 @@ pub struct Args {
     /// Rig file: shown in the preview, and retargeted for --angles.
     #[arg(long)]
     pub rig: Option<String>,
-    /// Time-warp the dance so its accents land on the track's beats (as `replay` does;
-    /// see ARCHITECTURE.md, "Beat lock").
+    /// Write the model's motion as generated (default: time-warped so its accents land on
+    /// the track's beats, as `replay` and `live` play it; see ARCHITECTURE.md, "Beat lock").
     #[arg(long)]
-    pub beat_lock: bool,
+    pub no_beat_lock: bool,
     /// Write the rig's servo angles (degrees, limits applied) as CSV; needs --rig.
     #[arg(long, value_name = "FILE.csv", requires = "rig")]
     pub angles: Option<PathBuf>,
@@ -100,8 +100,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rig.check_retargetable()
             .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
     }
-    // Only as much audio as the frames need (frame t ends at (t + 1) / 30 s).
-    let max_s = args.frames.map(|n| n as f64 / f64::from(FPS) + 0.01);
+    // Only as much audio as the frames need (frame t ends at (t + 1) / 30 s), and the beat
+    // lock's margin.
+    let margin = if !args.no_beat_lock {
+        LOCK_MARGIN_FRAMES
+    } else {
+        0
+    };
+    let max_s = args
+        .frames
+        .map(|n| (n + margin) as f64 / f64::from(FPS) + 0.01);
     let track = Track::load(&args.audio, max_s)?;
     let frames = args.frames.unwrap_or(track.frames());
     if frames > track.frames() {
@@ -112,11 +120,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             track.duration_s()
         );
     }
-    let mut motion = generate_motion(args.model.as_deref(), &track, frames, &opts)?;
-    if args.beat_lock {
-        let mut w = WarpedOutput::new(Some(KnownBeats::new(track.beats_s.clone())), frames);
-        motion = Motion::new(FPS, w.push(motion.data(), true)).context("beat-locking the dance")?;
-    }
+    let model = load_model(args.model.as_deref())?;
+    let motion = if !args.no_beat_lock {
+        beat_locked_dance(
+            &model,
+            &track.features_flat(),
+            frames,
+            &track.beats_s,
+            &opts,
+        )?
+    } else {
+        model
+            .generate(&track.features_flat(), frames, &opts)
+            .context("generating the dance")?
+    };
     write_motion(&args.output, format, &motion)?;
     eprintln!(
         "{}: wrote {} frames ({:.2} s at 30 fps) to {}",
@@ -226,18 +243,42 @@ pub fn load_model(dir: Option<&Path>) -> anyhow::Result<DanceModel> {
     Ok(model)
 }
 
-/// Full-lookahead generation of `frames` frames for `track`.
-fn generate_motion(
-    model_dir: Option<&Path>,
-    track: &Track,
+/// Motion the beat lock is given past the last frame it plays (72 frames, 2.4 s). Between
+/// beats it plays the dance up to `max_rate` times faster than the music, and over a track
+/// it may run a beat or two ahead; without this margin it would hold the last pose through
+/// the end of the track.
+pub const LOCK_MARGIN_FRAMES: usize = 9 * FRAMES_PER_TOKEN;
+
+/// The model's dance to the first `frames` frames of `features` (row-major, the model's
+/// feature width), time-warped so its accents land on `beats_s` (seconds), as replay
+/// plays it. The model dances [`LOCK_MARGIN_FRAMES`] further, to the music that follows
+/// where `features` has it and to its last frame held where not.
+pub fn beat_locked_dance(
+    model: &DanceModel,
+    features: &[f32],
     frames: usize,
+    beats_s: &[f64],
     opts: &GenerateOptions,
 ) -> anyhow::Result<Motion> {
-    let model = load_model(model_dir)?;
+    let dim = model.feature_dim();
+    let want = (frames + LOCK_MARGIN_FRAMES) * dim;
+    let mut music = features[..features.len().min(want)].to_vec();
+    if let Some(last) = music.len().checked_sub(dim).map(|i| music[i..].to_vec()) {
+        while music.len() < want {
+            music.extend_from_slice(&last);
+        }
+    }
     let motion = model
-        .generate(&track.features_flat(), frames, opts)
+        .generate(&music, frames + LOCK_MARGIN_FRAMES, opts)
         .context("generating the dance")?;
-    Ok(motion)
+    warp_onto(&motion, beats_s, frames)
+}
+
+/// The first `frames` output frames of `motion` time-warped onto `beats_s` (motion past
+/// `frames` is the warp's margin).
+fn warp_onto(motion: &Motion, beats_s: &[f64], frames: usize) -> anyhow::Result<Motion> {
+    let mut w = WarpedOutput::new(Some(KnownBeats::new(beats_s.to_vec())), frames);
+    Motion::new(FPS, w.push(motion.data(), true)).context("beat-locking the dance")
 }
 
 /// The model's streaming generator on a worker thread, fed the whole track's features
@@ -264,14 +305,28 @@ pub fn model_worker(
         let model = load_model(dir.as_deref()).map_err(|e| JobError(one_line(&e)))?;
         let fail = |e: model::dance::DanceError| JobError(format!("generating: {e}"));
         let mut stream = model.stream(&opts).map_err(fail)?;
+        // The beat lock's margin: the model dances on past the track to its last frame.
+        let margin = if beats.is_some() {
+            LOCK_MARGIN_FRAMES
+        } else {
+            0
+        };
         let mut out = WarpedOutput::new(beats, frames);
         let chunk = FRAMES_PER_TOKEN * FEATURE_DIM;
-        for c in features.chunks(chunk) {
-            let mut buf = c.to_vec();
-            // Pad the last chunk by repeating the last feature frame.
-            while buf.len() < chunk {
-                let last = buf[buf.len() - FEATURE_DIM..].to_vec();
-                buf.extend_from_slice(&last);
+        let last = features
+            .len()
+            .checked_sub(FEATURE_DIM)
+            .map(|i| &features[i..]);
+        let chunks = match last {
+            Some(_) => features.len().div_ceil(chunk) + margin / FRAMES_PER_TOKEN,
+            None => 0,
+        };
+        for k in 0..chunks {
+            let mut buf = features.get(k * chunk..).unwrap_or_default().to_vec();
+            buf.truncate(chunk);
+            // Pad the last chunk, and the margin, by repeating the last feature frame.
+            while let Some(last) = last.filter(|_| buf.len() < chunk) {
+                buf.extend_from_slice(last);
             }
             let motion = stream.push(&buf).map_err(fail)?;
             em.emit(out.push(&motion, false))?;
@@ -337,6 +392,40 @@ fn one_line(e: &anyhow::Error) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Root swinging along X with stops every `period` frames.
+    fn swinging(frames: usize, period: f32) -> Motion {
+        let mut data = Vec::with_capacity(frames * FRAME_DIMS);
+        for i in 0..frames {
+            let mut f = retarget::Pose::rest().to_frame();
+            f[0] = (std::f32::consts::PI * i as f32 / period).cos();
+            data.extend_from_slice(&f);
+        }
+        Motion::new(FPS, data).unwrap_or_else(|e| panic!("motion: {e}"))
+    }
+
+    #[test]
+    fn the_lock_margin_keeps_the_dance_moving_to_the_last_frame() {
+        // Accents every 17 frames, beats every 15: the warp plays the dance an eighth
+        // faster than the music and runs out of motion before the end of the track.
+        let beats: Vec<f64> = (1..40).map(|k| k as f64 * 0.5).collect();
+        let frames = 450;
+        let still_tail = |m: &Motion| {
+            let last = m.frame(frames - 1);
+            (0..frames)
+                .rev()
+                .take_while(|&t| m.frame(t) == last)
+                .count()
+        };
+        let short =
+            warp_onto(&swinging(frames, 17.0), &beats, frames).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(short.num_frames(), frames);
+        assert!(still_tail(&short) > 10, "{}", still_tail(&short));
+        let margin = swinging(frames + LOCK_MARGIN_FRAMES, 17.0);
+        let long = warp_onto(&margin, &beats, frames).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(long.num_frames(), frames);
+        assert_eq!(still_tail(&long), 1);
+    }
 
     #[test]
     fn json_names_cover_the_frame() {
