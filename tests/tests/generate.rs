@@ -125,6 +125,10 @@ fn generate_refuses_bad_requests_in_one_line() {
             vec!["-o".into(), "x.npy".into(), "--genre".into(), "99".into()],
             "--genre 99",
         ),
+        (
+            vec!["-o".into(), "x.npy".into(), "--accent".into(), "5".into()],
+            "--accent 5",
+        ),
     ];
     for (args, needle) in cases {
         let out = mathdance()

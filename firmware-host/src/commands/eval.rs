@@ -87,6 +87,9 @@ pub struct GeneratorArgs {
     pub random_seed: u64,
     #[command(flatten)]
     pub sampling: super::model_arg::SamplingArgs,
+    /// The beat lock of the `locked` row.
+    #[command(flatten)]
+    pub accent: super::model_arg::AccentArgs,
     /// Print {"gt": {…}, "random": {…}, "model": {…}, "locked": {…}} instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -215,6 +218,7 @@ fn model_dances(
     dir: Option<&Path>,
     clips: &[TestClip],
     sampling: &super::model_arg::SamplingArgs,
+    warp: firmware_host::beatlock::WarpConfig,
 ) -> Result<(Vec<Motion>, Vec<Motion>)> {
     let model = super::generate::load_model(dir)?;
     let mut raw = Vec::with_capacity(clips.len());
@@ -228,8 +232,15 @@ fn model_dances(
                 .with_context(what)?,
         );
         locked.push(
-            super::generate::beat_locked_dance(&model, &c.music, c.frames(), &c.beats_s, &opts)
-                .with_context(what)?,
+            super::generate::beat_locked_dance(
+                &model,
+                &c.music,
+                c.frames(),
+                &c.beats_s,
+                &opts,
+                warp,
+            )
+            .with_context(what)?,
         );
     }
     Ok((raw, locked))
@@ -278,7 +289,12 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
     };
     let gt: Vec<Motion> = clips.iter().map(|c| c.motion.clone()).collect();
     let random = random_dances(&clips, a.random_seed)?;
-    let (generated, locked) = model_dances(a.model.as_deref(), &clips, &a.sampling)?;
+    let (generated, locked) = model_dances(
+        a.model.as_deref(),
+        &clips,
+        &a.sampling,
+        a.accent.warp_config()?,
+    )?;
     let rows: Vec<(&str, &[Motion])> = vec![
         ("gt", &gt),
         ("random", &random),

@@ -54,6 +54,8 @@ pub struct Args {
     /// the track's beats, as `replay` and `live` play it; see ARCHITECTURE.md, "Beat lock").
     #[arg(long)]
     pub no_beat_lock: bool,
+    #[command(flatten)]
+    pub accent: super::model_arg::AccentArgs,
     /// Write the rig's servo angles (degrees, limits applied) as CSV; needs --rig.
     #[arg(long, value_name = "FILE.csv", requires = "rig")]
     pub angles: Option<PathBuf>,
@@ -91,6 +93,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let genre = args.genre.as_deref().map(parse_genre).transpose()?;
     let opts = args.sampling.options(genre)?;
+    let warp = args.accent.warp_config()?;
     let rig = args
         .rig
         .as_deref()
@@ -128,6 +131,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             frames,
             &track.beats_s,
             &opts,
+            warp,
         )?
     } else {
         model
@@ -259,6 +263,7 @@ pub fn beat_locked_dance(
     frames: usize,
     beats_s: &[f64],
     opts: &GenerateOptions,
+    warp: WarpConfig,
 ) -> anyhow::Result<Motion> {
     let dim = model.feature_dim();
     let want = (frames + LOCK_MARGIN_FRAMES) * dim;
@@ -271,26 +276,32 @@ pub fn beat_locked_dance(
     let motion = model
         .generate(&music, frames + LOCK_MARGIN_FRAMES, opts)
         .context("generating the dance")?;
-    warp_onto(&motion, beats_s, frames)
+    warp_onto(&motion, beats_s, frames, warp)
 }
 
 /// The first `frames` output frames of `motion` time-warped onto `beats_s` (motion past
 /// `frames` is the warp's margin).
-fn warp_onto(motion: &Motion, beats_s: &[f64], frames: usize) -> anyhow::Result<Motion> {
-    let mut w = WarpedOutput::new(Some(KnownBeats::new(beats_s.to_vec())), frames);
+fn warp_onto(
+    motion: &Motion,
+    beats_s: &[f64],
+    frames: usize,
+    warp: WarpConfig,
+) -> anyhow::Result<Motion> {
+    let mut w = WarpedOutput::new(Some((KnownBeats::new(beats_s.to_vec()), warp)), frames);
     Motion::new(FPS, w.push(motion.data(), true)).context("beat-locking the dance")
 }
 
 /// The model's streaming generator on a worker thread, fed the whole track's features
 /// one token (8 frames) at a time as fast as it takes them, so it runs ahead of the
 /// playhead. The model is loaded on the worker (a load error arrives through
-/// [`MotionWorker::prefetch`], before the bus is opened). With `beat_lock`, the motion is
-/// time-warped so its accents land on the track's beats ([`BeatWarp`]).
+/// [`MotionWorker::prefetch`], before the bus is opened). With `beat_lock` (the warp's
+/// settings), the motion is time-warped so its accents land on the track's beats
+/// ([`BeatWarp`]).
 pub fn model_worker(
     model_dir: Option<&Path>,
     track: &Track,
     opts: GenerateOptions,
-    beat_lock: bool,
+    beat_lock: Option<WarpConfig>,
     ahead_chunks: usize,
 ) -> anyhow::Result<(String, MotionWorker)> {
     let name = match model_dir {
@@ -300,7 +311,7 @@ pub fn model_worker(
     let dir: Option<PathBuf> = model_dir.map(Path::to_path_buf);
     let features = track.features_flat();
     let frames = track.frames();
-    let beats = beat_lock.then(|| KnownBeats::new(track.beats_s.clone()));
+    let beats = beat_lock.map(|w| (KnownBeats::new(track.beats_s.clone()), w));
     let job = move |em: &mut Emitter| -> Result<(), JobError> {
         let model = load_model(dir.as_deref()).map_err(|e| JobError(one_line(&e)))?;
         let fail = |e: model::dance::DanceError| JobError(format!("generating: {e}"));
@@ -349,9 +360,9 @@ struct WarpedOutput {
 }
 
 impl WarpedOutput {
-    fn new(beats: Option<KnownBeats>, frames: usize) -> Self {
+    fn new(lock: Option<(KnownBeats, WarpConfig)>, frames: usize) -> Self {
         Self {
-            warp: beats.map(|b| (BeatWarp::new(WarpConfig::default(), 0.0), b)),
+            warp: lock.map(|(b, cfg)| (BeatWarp::new(cfg, 0.0), b)),
             frames,
             next: 0,
             frame: retarget::Pose::rest().to_frame(),
@@ -417,12 +428,13 @@ mod tests {
                 .take_while(|&t| m.frame(t) == last)
                 .count()
         };
-        let short =
-            warp_onto(&swinging(frames, 17.0), &beats, frames).unwrap_or_else(|e| panic!("{e}"));
+        let cfg = WarpConfig::default();
+        let short = warp_onto(&swinging(frames, 17.0), &beats, frames, cfg)
+            .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(short.num_frames(), frames);
         assert!(still_tail(&short) > 10, "{}", still_tail(&short));
         let margin = swinging(frames + LOCK_MARGIN_FRAMES, 17.0);
-        let long = warp_onto(&margin, &beats, frames).unwrap_or_else(|e| panic!("{e}"));
+        let long = warp_onto(&margin, &beats, frames, cfg).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(long.num_frames(), frames);
         assert_eq!(still_tail(&long), 1);
     }

@@ -39,6 +39,8 @@ pub struct Args {
     pub input: Option<String>,
     #[command(flatten)]
     pub dance: DanceArgs,
+    #[command(flatten)]
+    pub accent: super::model_arg::AccentArgs,
     /// Stop after this many seconds of audio.
     #[arg(long)]
     pub duration: Option<f64>,
@@ -120,6 +122,8 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let input_name = source.describe();
     let mut cfg = LiveConfig::for_latency(f64::from(rig.actuator_latency_ms) / 1e3);
     cfg.max_s = args.duration;
+    let accent = args.accent.warp_config()?;
+    (cfg.warp.pulse, cfg.warp.sharpness) = (accent.pulse, accent.sharpness);
     let counters = Arc::new(LiveCounters::default());
     let report = Arc::new(Mutex::new(LiveReport::default()));
     let model_dir = args.dance.model.clone();

@@ -259,3 +259,29 @@ pub struct DanceArgs {
     #[command(flatten)]
     pub sampling: SamplingArgs,
 }
+
+/// How hard a beat-locked dance hits the beat, shared by `generate`, `replay`, `live` and
+/// `eval generator` (see ARCHITECTURE.md, "Beat lock").
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct AccentArgs {
+    /// How hard the dance hits each beat: 0 only moves its own accents onto the beats, 1
+    /// a gentle sway into each beat, up to 4, the crispest stop on the beat.
+    #[arg(long, value_name = "0..=4", default_value_t = 3)]
+    pub accent: u32,
+}
+
+impl AccentArgs {
+    /// The beat warp's settings for this accent.
+    pub fn warp_config(self) -> anyhow::Result<firmware_host::beatlock::WarpConfig> {
+        let mut cfg = firmware_host::beatlock::WarpConfig::default();
+        match self.accent {
+            0 => cfg.pulse = 0.0,
+            k @ 1..=4 => {
+                cfg.pulse = 1.0;
+                cfg.sharpness = k;
+            }
+            k => bail!("--accent {k}: must be 0 (no pulse) to 4 (the crispest hit)"),
+        }
+        Ok(cfg)
+    }
+}

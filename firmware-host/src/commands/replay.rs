@@ -55,6 +55,8 @@ pub struct Args {
     /// track's beats (see ARCHITECTURE.md, "Beat lock").
     #[arg(long)]
     pub no_beat_lock: bool,
+    #[command(flatten)]
+    pub accent: super::model_arg::AccentArgs,
     /// Play no sound; time comes from the system clock.
     #[arg(long)]
     pub no_audio: bool,
@@ -250,6 +252,7 @@ fn motion_worker(
     genre: Option<u8>,
 ) -> anyhow::Result<(String, MotionWorker)> {
     let frames = track.frames();
+    let warp = args.accent.warp_config()?;
     match args.motion.as_deref() {
         Some("bundled") => {
             let Some(m) = &track.reference_motion else {
@@ -276,7 +279,7 @@ fn motion_worker(
             args.dance.model.as_deref(),
             track,
             args.dance.sampling.options(genre)?,
-            !args.no_beat_lock,
+            (!args.no_beat_lock).then_some(warp),
             AHEAD_CHUNKS,
         ),
     }
