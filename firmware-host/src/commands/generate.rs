@@ -266,6 +266,10 @@ pub fn beat_locked_dance(
     warp: WarpConfig,
 ) -> anyhow::Result<Motion> {
     let dim = model.feature_dim();
+    let available = features.len() / dim.max(1);
+    if frames > available {
+        bail!("{frames} frames requested but the music features cover only {available}");
+    }
     let want = (frames + LOCK_MARGIN_FRAMES) * dim;
     let mut music = features[..features.len().min(want)].to_vec();
     if let Some(last) = music.len().checked_sub(dim).map(|i| music[i..].to_vec()) {
