@@ -270,17 +270,24 @@ pub fn beat_locked_dance(
     if frames > available {
         bail!("{frames} frames requested but the music features cover only {available}");
     }
-    let want = (frames + LOCK_MARGIN_FRAMES) * dim;
-    let mut music = features[..features.len().min(want)].to_vec();
-    if let Some(last) = music.len().checked_sub(dim).map(|i| music[i..].to_vec()) {
-        while music.len() < want {
-            music.extend_from_slice(&last);
-        }
-    }
+    let music = features_for(features, dim, frames + LOCK_MARGIN_FRAMES);
     let motion = model
         .generate(&music, frames + LOCK_MARGIN_FRAMES, opts)
         .context("generating the dance")?;
     warp_onto(&motion, beats_s, frames, warp)
+}
+
+/// `features` (row-major, `dim` values a frame) cut or extended to `frames` frames, the
+/// last frame repeated past its end (empty features stay empty).
+fn features_for(features: &[f32], dim: usize, frames: usize) -> Vec<f32> {
+    let want = frames * dim;
+    let mut out = features[..features.len().min(want)].to_vec();
+    if let Some(last) = out.len().checked_sub(dim).map(|i| out[i..].to_vec()) {
+        while out.len() < want {
+            out.extend_from_slice(&last);
+        }
+    }
+    out
 }
 
 /// The first `frames` output frames of `motion` time-warped onto `beats_s` (motion past
@@ -313,37 +320,27 @@ pub fn model_worker(
         None => "the default model".to_string(),
     };
     let dir: Option<PathBuf> = model_dir.map(Path::to_path_buf);
-    let features = track.features_flat();
     let frames = track.frames();
+    // Whole tokens, with the last feature frame repeated; with the beat lock, on past the
+    // track by its margin so the warp never runs out of motion.
+    let margin = if beat_lock.is_some() {
+        LOCK_MARGIN_FRAMES
+    } else {
+        0
+    };
+    let features = features_for(
+        &track.features_flat(),
+        FEATURE_DIM,
+        (frames + margin).next_multiple_of(FRAMES_PER_TOKEN),
+    );
     let beats = beat_lock.map(|w| (KnownBeats::new(track.beats_s.clone()), w));
     let job = move |em: &mut Emitter| -> Result<(), JobError> {
         let model = load_model(dir.as_deref()).map_err(|e| JobError(one_line(&e)))?;
         let fail = |e: model::dance::DanceError| JobError(format!("generating: {e}"));
         let mut stream = model.stream(&opts).map_err(fail)?;
-        // The beat lock's margin: the model dances on past the track to its last frame.
-        let margin = if beats.is_some() {
-            LOCK_MARGIN_FRAMES
-        } else {
-            0
-        };
         let mut out = WarpedOutput::new(beats, frames);
-        let chunk = FRAMES_PER_TOKEN * FEATURE_DIM;
-        let last = features
-            .len()
-            .checked_sub(FEATURE_DIM)
-            .map(|i| &features[i..]);
-        let chunks = match last {
-            Some(_) => features.len().div_ceil(chunk) + margin / FRAMES_PER_TOKEN,
-            None => 0,
-        };
-        for k in 0..chunks {
-            let mut buf = features.get(k * chunk..).unwrap_or_default().to_vec();
-            buf.truncate(chunk);
-            // Pad the last chunk, and the margin, by repeating the last feature frame.
-            while let Some(last) = last.filter(|_| buf.len() < chunk) {
-                buf.extend_from_slice(last);
-            }
-            let motion = stream.push(&buf).map_err(fail)?;
+        for buf in features.chunks(FRAMES_PER_TOKEN * FEATURE_DIM) {
+            let motion = stream.push(buf).map_err(fail)?;
             em.emit(out.push(&motion, false))?;
         }
         let motion = stream.flush().map_err(fail)?;
@@ -417,6 +414,17 @@ mod tests {
             data.extend_from_slice(&f);
         }
         Motion::new(FPS, data).unwrap_or_else(|e| panic!("motion: {e}"))
+    }
+
+    #[test]
+    fn features_are_cut_or_extended_with_their_last_frame() {
+        let f = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        assert_eq!(features_for(&f, 2, 2), [1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(
+            features_for(&f, 2, 5),
+            [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 5.0, 6.0, 5.0, 6.0]
+        );
+        assert!(features_for(&[], 2, 5).is_empty());
     }
 
     #[test]
