@@ -122,8 +122,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let input_name = source.describe();
     let mut cfg = LiveConfig::for_latency(f64::from(rig.actuator_latency_ms) / 1e3);
     cfg.max_s = args.duration;
-    let accent = args.accent.warp_config()?;
-    (cfg.warp.pulse, cfg.warp.sharpness) = (accent.pulse, accent.sharpness);
+    cfg.warp = args.accent.warp_config()?;
     let counters = Arc::new(LiveCounters::default());
     let report = Arc::new(Mutex::new(LiveReport::default()));
     let model_dir = args.dance.model.clone();
