@@ -1,9 +1,9 @@
 //! The audio commands end to end: `features`, `beats` (offline and online), bad input,
 //! the paced file source, and the cpal input path through an ALSA `file` PCM.
 
-use model::audio::synth::drum_track;
-use model::audio::Audio;
-use model::beats::f_measure;
+use music::audio::synth::drum_track;
+use music::audio::Audio;
+use music::beats::f_measure;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -94,7 +94,7 @@ fn features_command_writes_npy_and_sidecar() {
         .status()
         .unwrap();
     assert!(st.success());
-    let m = model::features::load_external(&out, 30.0).unwrap();
+    let m = music::features::load_external(&out, 30.0).unwrap();
     assert_eq!((m.num_frames(), m.dim), (90, 35));
     let side: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("f.json")).unwrap()).unwrap();
@@ -217,7 +217,7 @@ fn cpal_input_through_alsa_file_pcm() {
         "{}",
         String::from_utf8_lossy(&res.stderr)
     );
-    let m = model::features::load_external(&out, 30.0).unwrap();
+    let m = music::features::load_external(&out, 30.0).unwrap();
     assert_eq!(m.num_frames(), 60);
     let onsets = (0..m.num_frames())
         .filter(|&t| m.frame(t)[33] == 1.0)

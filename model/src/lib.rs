@@ -1,29 +1,18 @@
-//! Music features, beat tracking, and the MATHDance dance tokenizer and generator.
+//! The mathdance model as a program uses it: music in, dance out, locked to the beat.
 //!
-//! This crate is the learned half of mathdance. It turns audio into the 30 fps music
-//! features the generator consumes, tracks tempo and beats, and holds the two stages of
-//! MATHDance (paper in `shared/seeds/`): the FSQ dance tokenizer and the
-//! Mamba-Transformer music-to-dance generator, with their training and evaluation.
+//! - [`track`]: a track ready to be danced to — decoded audio, its 30 fps features and its
+//!   beat grid (or the bundled track, synthesised at run time).
+//! - [`weights`]: the embedded default model.
+//! - [`pipeline`]: music → tokens → motion → beat lock, offline ([`pipeline::beat_locked_dance`])
+//!   and streaming ([`pipeline::TrackStream`]), and [`pipeline::load_model`], the one place a
+//!   model is chosen (a folder, or the embedded default).
+//! - [`beatlock`]: the time warp that lands the dance's accents on the beats, and the
+//!   silence behaviour of the live dance.
 //!
-//! It never prints and never exits: failures are typed errors for the binary to show.
-pub mod attention;
-pub mod audio;
-pub mod beats;
-pub mod dance;
-pub mod dataset;
-pub mod eval_tokenizer;
-pub mod features;
-pub mod fk_tensor;
-pub mod fsq;
-pub mod generator;
-pub mod mamba;
-pub mod metrics;
-pub mod nn;
-pub mod quantize;
-pub mod retrieval;
-pub mod scan;
-pub mod synth;
-pub mod tokenizer;
-pub mod train;
-pub mod vq;
+//! Rig angles come from `retarget` ([`retarget::mapping::Retargeter`]). Threads, clocks
+//! and devices are the `driver` crate's. It never prints and never exits.
+
+pub mod beatlock;
+pub mod pipeline;
+pub mod track;
 pub mod weights;

@@ -6,9 +6,8 @@
 
 use std::path::Path;
 
-use crate::dance::{DanceError, DanceModel, GeneratorWeights, ModelFiles};
-use crate::retrieval::{RetrievalConfig, RetrievalError, RetrievalEvaluator};
-use crate::tokenizer::{PoseNorm, Tokenizer, TokenizerConfig, TokenizerError};
+use nets::dance::{DanceError, DanceModel, GeneratorWeights, ModelFiles};
+use nets::tokenizer::{PoseNorm, Tokenizer, TokenizerConfig, TokenizerError};
 
 /// Where the embedded default model comes from, for messages and errors.
 pub const EDGE_ORIGIN: &str = "model/weights/edge (embedded)";
@@ -40,17 +39,6 @@ pub fn edge_dance_model() -> Result<DanceModel, DanceError> {
     DanceModel::from_files(&files, Path::new(EDGE_ORIGIN))
 }
 
-const RETRIEVAL_TOML: &str = include_str!("../weights/edge/retrieval/retrieval.toml");
-const RETRIEVAL_WEIGHTS: &[u8] = include_bytes!("../weights/edge/retrieval/retrieval.safetensors");
-
-/// The default music–dance retrieval evaluator (the paper's retrieval metrics in
-/// `mathdance eval`), trained on the procedural corpus.
-pub fn edge_evaluator() -> Result<RetrievalEvaluator, RetrievalError> {
-    let origin = Path::new(EDGE_ORIGIN);
-    let cfg = RetrievalConfig::from_toml_str(RETRIEVAL_TOML, origin)?;
-    RetrievalEvaluator::from_bytes(cfg, RETRIEVAL_WEIGHTS, origin)
-}
-
 #[cfg(test)]
 mod tests {
     #[test]
@@ -58,8 +46,6 @@ mod tests {
         let tok = super::edge_tokenizer().unwrap();
         let model = super::edge_dance_model().unwrap();
         assert_eq!(tok.config(), model.tokenizer().config());
-        assert_eq!(model.feature_dim(), crate::features::FEATURE_DIM);
-        let ev = super::edge_evaluator().unwrap();
-        assert_eq!(ev.config().music_dim, crate::features::FEATURE_DIM);
+        assert_eq!(model.feature_dim(), music::features::FEATURE_DIM);
     }
 }

@@ -73,9 +73,9 @@ pub mod telemetry;
 
 /// Writes a steady-tempo drum track (120 BPM, `seconds` long, 22.05 kHz WAV) into `dir`.
 pub fn write_test_track(dir: &std::path::Path, seconds: f64) -> PathBuf {
-    let (audio, _beats) = model::audio::synth::drum_track(120.0, seconds, 22_050, 0.25);
+    let (audio, _beats) = music::audio::synth::drum_track(120.0, seconds, 22_050, 0.25);
     let path = dir.join("drums.wav");
-    model::synth::music::wav::write_wav(&path, &audio.samples, audio.sample_rate)
+    corpus::synth::music::wav::write_wav(&path, &audio.samples, audio.sample_rate)
         .expect("write test track");
     path
 }
@@ -121,10 +121,10 @@ pub fn gif_frame_count(b: &[u8]) -> usize {
 /// returns its path: valid SMPL output, not a dance; for pipeline tests.
 pub fn random_model(dir: &std::path::Path) -> PathBuf {
     let cfg = repo_root().join("configs/model/edge.toml");
-    let tok = model::tokenizer::TokenizerConfig::load(&cfg).expect("tokenizer config");
-    let gen = model::generator::GeneratorConfig::load(&cfg).expect("generator config");
+    let tok = nets::tokenizer::TokenizerConfig::load(&cfg).expect("tokenizer config");
+    let gen = nets::generator::GeneratorConfig::load(&cfg).expect("generator config");
     let path = dir.join("model");
     std::fs::create_dir_all(&path).expect("model dir");
-    model::dance::DanceModel::write_random(&path, &tok, &gen, 1).expect("random model");
+    nets::dance::DanceModel::write_random(&path, &tok, &gen, 1).expect("random model");
     path
 }

@@ -108,8 +108,9 @@ impl Telemetry {
 pub fn bas_on_and_off_beat(tel: &Telemetry, beats_s: &[f64], beat_period_s: f64) -> (f64, f64) {
     let data = tel.pos_resampled(30.0, 0.0);
     let n = tel.servos();
-    let on = model::metrics::bas_from_channels(&data, n, 30.0, beats_s).expect("BAS on beat");
+    let on = evaluation::metrics::bas_from_channels(&data, n, 30.0, beats_s).expect("BAS on beat");
     let shifted: Vec<f64> = beats_s.iter().map(|b| b + 0.5 * beat_period_s).collect();
-    let off = model::metrics::bas_from_channels(&data, n, 30.0, &shifted).expect("BAS off beat");
+    let off =
+        evaluation::metrics::bas_from_channels(&data, n, 30.0, &shifted).expect("BAS off beat");
     (on, off)
 }

@@ -147,12 +147,12 @@ fn generate_refuses_bad_requests_in_one_line() {
     }
 }
 
-/// BAS (model::metrics::bas) of a written .npy dance against beats in seconds.
+/// BAS (evaluation::metrics::bas) of a written .npy dance against beats in seconds.
 fn bas_of(path: &std::path::Path, beats_s: &[f64]) -> f64 {
     let m = retarget::read_npy(path).expect("npy");
     let skel = retarget::Skeleton::smpl_neutral();
-    let p = model::metrics::joints::joint_positions(&skel, &m).expect("positions");
-    model::metrics::bas::bas(&p, beats_s, 30.0).expect("BAS")
+    let p = evaluation::metrics::joints::joint_positions(&skel, &m).expect("positions");
+    evaluation::metrics::bas::bas(&p, beats_s, 30.0).expect("BAS")
 }
 
 /// By default `generate` time-warps the trained model's dance so its accents land on the
@@ -161,9 +161,9 @@ fn bas_of(path: &std::path::Path, beats_s: &[f64]) -> f64 {
 #[test]
 fn generate_locks_the_default_dance_onto_the_beats() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let (audio, beats) = model::audio::synth::drum_track(120.0, 20.0, 22_050, 0.25);
+    let (audio, beats) = music::audio::synth::drum_track(120.0, 20.0, 22_050, 0.25);
     let track = dir.path().join("drums.wav");
-    model::synth::music::wav::write_wav(&track, &audio.samples, audio.sample_rate)
+    corpus::synth::music::wav::write_wav(&track, &audio.samples, audio.sample_rate)
         .expect("write track");
     let frames = 540;
     let mut scores = Vec::new();

@@ -1,10 +1,10 @@
 //! `mathdance live --input file:… --fast` end to end: recorded tracks through the same
 //! causal pipeline as a microphone (simulated time), checked through the telemetry.
 
+use corpus::synth::music::wav::write_wav;
 use mathdance_e2e::mathdance;
 use mathdance_e2e::telemetry::{bas_on_and_off_beat, Telemetry};
-use model::audio::synth::drum_track;
-use model::synth::music::wav::write_wav;
+use music::audio::synth::drum_track;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 

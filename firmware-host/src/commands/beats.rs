@@ -1,8 +1,8 @@
 //! `mathdance beats`: tempo and beat times of an audio file, as JSON on stdout.
 
-use firmware_host::audio::{AudioSource, FileSource};
-use model::audio::decode_file;
-use model::features::{beat_track_frames, extract_frames, FeatureExtractor};
+use driver::audio::{AudioSource, FileSource};
+use music::audio::decode_file;
+use music::features::{beat_track_frames, extract_frames, FeatureExtractor};
 use std::path::PathBuf;
 
 /// Print `{"tempo_bpm": f, "beats": [s…], "duration_s": f}` for an audio file.

@@ -2,9 +2,9 @@
 
 use anyhow::Context;
 use clap::{Args as ClapArgs, Subcommand};
-use firmware_host::bus::{open_bus, BusSpec};
-use firmware_host::clock::SystemClock;
-use firmware_host::output::{jitter, FaultAction, OutputConfig, OutputRig, ServoLimits};
+use driver::bus::{open_bus, BusSpec};
+use driver::clock::SystemClock;
+use driver::output::{jitter, FaultAction, OutputConfig, OutputRig, ServoLimits};
 use std::sync::Arc;
 
 /// Arguments of `mathdance bench`.

@@ -1,10 +1,10 @@
 //! `mathdance bus …`: talk to a servo bus directly (`bus pose` lives on the output branch).
 
 use crate::commands::rig_arg::load_rig;
-use firmware_host::bus::dynamixel::Dxl2Link;
-use firmware_host::bus::link::DxlLink;
-use firmware_host::bus::{open_bus, BusSpec, FoundServo};
-use firmware_host::clock::SystemClock;
+use driver::bus::dynamixel::Dxl2Link;
+use driver::bus::link::DxlLink;
+use driver::bus::{open_bus, BusSpec, FoundServo};
+use driver::clock::SystemClock;
 use std::sync::Arc;
 
 /// Servo bus tools.

@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::{Args as ClapArgs, Subcommand};
-use model::synth::{generate_corpus, CorpusSpec};
+use corpus::synth::{generate_corpus, CorpusSpec};
 use std::path::PathBuf;
 use std::time::Instant;
 

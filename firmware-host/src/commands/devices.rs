@@ -1,6 +1,6 @@
 //! `mathdance devices`: the audio input and output devices cpal can see.
 
-use firmware_host::audio::list_devices;
+use driver::audio::list_devices;
 
 /// List audio input and output devices.
 #[derive(clap::Args, Debug)]

@@ -4,15 +4,16 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use model::dataset::{Dataset, DatasetOptions, Split};
-use model::eval_tokenizer::evaluate;
-use model::metrics::table::{heldout_synth_clips, metrics_table, random_dances, COLUMNS};
-use model::metrics::{MetricsRow, TestClip};
-use model::retrieval::data::{paired_clips, MusicSource};
-use model::retrieval::{FeatureCache, RetrievalEvaluator};
-use model::tokenizer::Tokenizer;
-use model::train::retrieval::evaluate_pairs;
-use retarget::motion::Motion;
+use corpus::dataset::{Dataset, DatasetOptions, Split};
+use evaluation::generator::{dataset_test_clips, generator_table, ROWS};
+use evaluation::metrics::table::{heldout_synth_clips, COLUMNS};
+use evaluation::metrics::{MetricsRow, TestClip};
+use evaluation::retrieval::data::{paired_clips, MusicSource};
+use evaluation::retrieval::{FeatureCache, RetrievalEvaluator};
+use evaluation::tokenizer::evaluate;
+use model::pipeline::load_model;
+use nets::tokenizer::Tokenizer;
+use training::retrieval::evaluate_pairs;
 
 use super::train::MotionSource;
 
@@ -151,7 +152,7 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
 fn load_evaluator(dir: Option<&Path>) -> Result<RetrievalEvaluator> {
     Ok(match dir {
         Some(d) => RetrievalEvaluator::load(d)?,
-        None => model::weights::edge_evaluator()?,
+        None => evaluation::weights::edge_evaluator()?,
     })
 }
 
@@ -179,71 +180,6 @@ fn run_retrieval(a: RetrievalArgs) -> Result<()> {
     };
     println!("{}", serde_json::to_string_pretty(&report)?);
     Ok(())
-}
-
-/// The test clips of `data`'s test split (all of its clips when it has no test split).
-fn dataset_test_clips(data: &Path, frames: usize) -> Result<Vec<TestClip>> {
-    let ds = Dataset::open(data, &DatasetOptions::default()).context("cannot open the dataset")?;
-    let mut clips = ds.clips(Split::Test).to_vec();
-    if clips.len() < 2 {
-        tracing::warn!(
-            "{}: fewer than 2 test-split clips; scoring every clip",
-            data.display()
-        );
-        clips = ds.all_clips().cloned().collect();
-    }
-    let pairs = paired_clips(&clips, &MusicSource::Audio(FeatureCache::default()))?;
-    pairs
-        .iter()
-        .zip(&clips)
-        .map(|(p, c)| {
-            Ok(TestClip::new(
-                &p.name,
-                c.genre,
-                &p.motion,
-                &p.music,
-                p.music_dim,
-                None,
-                frames,
-            )?)
-        })
-        .collect()
-}
-
-/// The model's dances, one per test clip, generated from its music (and its genre, when
-/// known, as the paper conditions on it): as the network produces them (row `model`,
-/// the paper's comparison), and time-warped onto the clip's tracked beats as `generate`,
-/// `replay` and `live` play them (row `locked`).
-fn model_dances(
-    dir: Option<&Path>,
-    clips: &[TestClip],
-    sampling: &super::model_arg::SamplingArgs,
-    warp: firmware_host::beatlock::WarpConfig,
-) -> Result<(Vec<Motion>, Vec<Motion>)> {
-    let model = super::generate::load_model(dir)?;
-    let mut raw = Vec::with_capacity(clips.len());
-    let mut locked = Vec::with_capacity(clips.len());
-    for c in clips {
-        let opts = sampling.options(c.genre)?;
-        let what = || format!("generating a dance for test clip {}", c.name);
-        raw.push(
-            model
-                .generate(&c.music, c.frames(), &opts)
-                .with_context(what)?,
-        );
-        locked.push(
-            super::generate::beat_locked_dance(
-                &model,
-                &c.music,
-                c.frames(),
-                &c.beats_s,
-                &opts,
-                warp,
-            )
-            .with_context(what)?,
-        );
-    }
-    Ok((raw, locked))
 }
 
 fn format_table(rows: &[(&str, &MetricsRow)]) -> String {
@@ -287,25 +223,19 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
             heldout_synth_clips(a.corpus_seed, a.clips, a.frames)?
         }
     };
-    let gt: Vec<Motion> = clips.iter().map(|c| c.motion.clone()).collect();
-    let random = random_dances(&clips, a.random_seed)?;
-    let (generated, locked) = model_dances(
-        a.model.as_deref(),
+    let model = load_model(a.model.as_deref())?;
+    let table = generator_table(
+        &model,
         &clips,
-        &a.sampling,
+        &evaluator,
+        &a.sampling.options(None)?,
         a.accent.warp_config()?,
+        a.random_seed,
     )?;
-    let rows: Vec<(&str, &[Motion])> = vec![
-        ("gt", &gt),
-        ("random", &random),
-        ("model", &generated),
-        ("locked", &locked),
-    ];
-    let table = metrics_table(&clips, &rows, Some(&evaluator))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&table)?);
     } else {
-        let ordered: Vec<(&str, &MetricsRow)> = ["gt", "random", "model", "locked"]
+        let ordered: Vec<(&str, &MetricsRow)> = ROWS
             .iter()
             .filter_map(|n| table.get(*n).map(|r| (*n, r)))
             .collect();

@@ -1,9 +1,9 @@
 //! `mathdance features`: the 30 fps music features of a file or a live input, as `.npy`.
 
 use anyhow::Context;
-use firmware_host::audio::{AudioSource, CpalInput, FileSource, Playback, PlaybackClock};
-use firmware_host::clock::{Clock, SystemClock};
-use model::features::{write_features_npy, write_sidecar_json, FeatureExtractor, FEATURE_DIM};
+use driver::audio::{AudioSource, CpalInput, FileSource, Playback, PlaybackClock};
+use driver::clock::{Clock, SystemClock};
+use music::features::{write_features_npy, write_sidecar_json, FeatureExtractor, FEATURE_DIM};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -36,7 +36,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut playback = None;
     if let (Some(path), Some(dev)) = (&args.audio, &args.play) {
-        let audio = model::audio::decode_file(path)?;
+        let audio = music::audio::decode_file(path)?;
         let name = (dev != "default").then_some(dev.as_str());
         playback = Some(Playback::start(&audio, name)?);
     }

@@ -1,17 +1,17 @@
 //! `mathdance live`: dance to music heard now, from a microphone or a file paced in real
-//! time, locked to the beat (see `firmware_host::live` and ARCHITECTURE.md, "Beat lock").
+//! time, locked to the beat (see `driver::live` and ARCHITECTURE.md, "Beat lock").
 
 use super::model_arg::{
     file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
 };
 use anyhow::{bail, Context as _};
-use firmware_host::audio::{AudioSource, CpalInput, FileSource};
-use firmware_host::bus::{open_bus, BusSpec};
-use firmware_host::clock::{Clock, SimClock};
-use firmware_host::live::{AudioClock, LiveConfig, LiveCounters, LiveJob, LiveReport};
-use firmware_host::output::OutputConfig;
-use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
-use firmware_host::show::{self, MotionWorker, ShowParams, ShowProgress};
+use driver::audio::{AudioSource, CpalInput, FileSource};
+use driver::bus::{open_bus, BusSpec};
+use driver::clock::{Clock, SimClock};
+use driver::live::{AudioClock, LiveConfig, LiveCounters, LiveJob, LiveReport};
+use driver::output::OutputConfig;
+use driver::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
+use driver::show::{self, error_chain, MotionWorker, ShowParams, ShowProgress};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use retarget::FRAME_DIMS;
 use std::path::{Path, PathBuf};
@@ -96,7 +96,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
     let genre = args.dance.genre.as_deref().map(parse_genre).transpose()?;
     let options = args.dance.sampling.options(genre)?;
-    let stop = firmware_host::signals::stop_flag()?;
+    let stop = driver::signals::stop_flag()?;
 
     // The clock: simulated with --fast, else the audio clock the job drives.
     let sim_clock = args.fast.then(SimClock::new);
@@ -113,7 +113,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             } else {
                 // Paced on the wall clock: chunk k is released when a microphone would
                 // have delivered it.
-                let wall: Arc<dyn Clock> = Arc::new(firmware_host::clock::SystemClock::new());
+                let wall: Arc<dyn Clock> = Arc::new(driver::clock::SystemClock::new());
                 Box::new(FileSource::paced(path, FILE_CHUNK_S, wall).context("--input")?)
             }
         }
@@ -129,7 +129,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let job = LiveJob {
         source,
         load_model: Box::new(move || {
-            super::generate::load_model(model_dir.as_deref()).map_err(|e| format!("{e:#}"))
+            model::pipeline::load_model(model_dir.as_deref()).map_err(|e| error_chain(&e))
         }),
         options,
         config: cfg,
@@ -150,7 +150,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         .unwrap_or_else(|| out_dir.join("telemetry.csv"));
     let bus_clock: Arc<dyn Clock> = match &sim_clock {
         Some(c) => Arc::new(c.clone()),
-        None => Arc::new(firmware_host::clock::SystemClock::new()),
+        None => Arc::new(driver::clock::SystemClock::new()),
     };
     let bus = open_bus(&spec, &rig, bus_clock).with_context(|| format!("opening {spec}"))?;
     let output = OutputConfig {
@@ -244,7 +244,7 @@ fn status_message(p: &ShowProgress, c: &LiveCounters) -> String {
         1 => "idle",
         _ => "resting",
     };
-    let err = firmware_host::status::tracking_error_text(&p.stats);
+    let err = driver::status::tracking_error_text(&p.stats);
     format!(
         "{:7.1} s  {}  {state}  tokens {}  late {}  {err}  faults {}",
         p.clock_s,

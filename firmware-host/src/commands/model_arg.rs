@@ -3,8 +3,8 @@
 
 use super::{Exit, EXIT_FAULT, EXIT_INTERRUPTED};
 use anyhow::{bail, Context as _};
-use firmware_host::output::EndReason;
-use firmware_host::show::{ShowEnd, ShowOutcome};
+use driver::output::EndReason;
+use driver::show::{ShowEnd, ShowOutcome};
 use retarget::rig::Rig;
 use std::path::{Path, PathBuf};
 
@@ -38,23 +38,23 @@ pub fn rig_or_default(arg: Option<&str>) -> anyhow::Result<Rig> {
 /// A genre by id (0..=15) or FineDance name (case-insensitive).
 pub fn parse_genre(text: &str) -> anyhow::Result<u8> {
     if let Ok(id) = text.parse::<u8>() {
-        if model::dataset::genre_name(id).is_some() {
+        if music::genres::genre_name(id).is_some() {
             return Ok(id);
         }
         bail!("--genre {id}: ids are 0..=15");
     }
-    if let Some(id) = model::dataset::genre_id(text) {
+    if let Some(id) = music::genres::genre_id(text) {
         return Ok(id);
     }
     let lower = text.to_ascii_lowercase();
     for id in 0..16u8 {
-        if let Some(name) = model::dataset::genre_name(id) {
+        if let Some(name) = music::genres::genre_name(id) {
             if name.to_ascii_lowercase() == lower {
                 return Ok(id);
             }
         }
     }
-    let names: Vec<&str> = (0..16u8).filter_map(model::dataset::genre_name).collect();
+    let names: Vec<&str> = (0..16u8).filter_map(music::genres::genre_name).collect();
     bail!(
         "--genre `{text}`: unknown; use an id 0..=15 or one of {}",
         names.join(", ")
@@ -118,7 +118,7 @@ mod tests {
     #[test]
     fn genres_by_id_and_name() {
         assert_eq!(parse_genre("2").unwrap(), 2);
-        let name = model::dataset::genre_name(5).unwrap();
+        let name = music::genres::genre_name(5).unwrap();
         assert_eq!(parse_genre(&name.to_ascii_uppercase()).unwrap(), 5);
         assert!(parse_genre("16").is_err());
         assert!(parse_genre("polka-step")
@@ -149,14 +149,14 @@ pub struct SamplingArgs {
     pub temperature: f32,
     /// Longest run of one token per body half (one token = 8 frames, 0.27 s) before the
     /// model must pick another: a repeated token is a frozen pose. 0 allows any run.
-    #[arg(long, value_name = "N", default_value_t = model::dance::DEFAULT_MAX_REPEAT)]
+    #[arg(long, value_name = "N", default_value_t = nets::dance::DEFAULT_MAX_REPEAT)]
     pub max_repeat: usize,
 }
 
 impl SamplingArgs {
     /// The generator options these arguments and `genre` ask for.
-    pub fn options(&self, genre: Option<u8>) -> anyhow::Result<model::dance::GenerateOptions> {
-        use model::generator::Sampling;
+    pub fn options(&self, genre: Option<u8>) -> anyhow::Result<nets::dance::GenerateOptions> {
+        use nets::generator::Sampling;
         if self.top_k == 0 {
             bail!("--top-k 0: keep at least one candidate (1 is greedy)");
         }
@@ -174,7 +174,7 @@ impl SamplingArgs {
                 temperature: self.temperature,
             }
         };
-        Ok(model::dance::GenerateOptions {
+        Ok(nets::dance::GenerateOptions {
             genre,
             sampling,
             seed: self.seed,
@@ -272,8 +272,8 @@ pub struct AccentArgs {
 
 impl AccentArgs {
     /// The beat warp's settings for this accent.
-    pub fn warp_config(self) -> anyhow::Result<firmware_host::beatlock::WarpConfig> {
-        let mut cfg = firmware_host::beatlock::WarpConfig::default();
+    pub fn warp_config(self) -> anyhow::Result<model::beatlock::WarpConfig> {
+        let mut cfg = model::beatlock::WarpConfig::default();
         match self.accent {
             0 => cfg.pulse = 0.0,
             k @ 1..=4 => {

@@ -3,9 +3,9 @@
 
 use super::rig_arg::load_rig;
 use anyhow::{bail, Context as _};
-use firmware_host::bus::{open_bus, BusSpec};
-use firmware_host::clock::{Clock, SimClock, SystemClock};
-use firmware_host::output::{EndReason, OutputConfig, OutputLoop};
+use driver::bus::{open_bus, BusSpec};
+use driver::clock::{Clock, SimClock, SystemClock};
+use driver::output::{EndReason, OutputConfig, OutputLoop};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -67,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rate_hz: args.rate,
         read_every: args.read_every,
         soft_vel_frac: args.speed,
-        stop_flag: Some(firmware_host::signals::stop_flag()?),
+        stop_flag: Some(driver::signals::stop_flag()?),
         log_path: args.log.clone(),
         ..OutputConfig::default()
     };

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use model::generator::{GENERATOR_CONFIG_FILE, GENERATOR_WEIGHTS_FILE};
-use model::quantize::{quantize_safetensors, QuantDType};
+use nets::generator::{GENERATOR_CONFIG_FILE, GENERATOR_WEIGHTS_FILE};
+use nets::quantize::{quantize_safetensors, QuantDType};
 
 /// Arguments of `mathdance quantize`.
 #[derive(clap::Args, Debug)]
@@ -45,7 +45,7 @@ pub fn run(a: Args) -> Result<()> {
     let config = std::fs::read_to_string(&cpath)
         .with_context(|| format!("cannot read {}", cpath.display()))?;
     // Fail early on a config that does not parse: the GGUF carries it.
-    model::generator::GeneratorConfig::from_toml_str(&config, &cpath)?;
+    nets::generator::GeneratorConfig::from_toml_str(&config, &cpath)?;
     let dtype = match a.dtype {
         Dtype::Q8_0 => QuantDType::Q8_0,
         Dtype::Q4k => QuantDType::Q4K,
@@ -67,10 +67,10 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn agreement(a: &Args, data: &std::path::Path, f32_bytes: &[u8], gguf: &[u8]) -> Result<()> {
-    use model::dataset::{Dataset, DatasetOptions, Split};
-    use model::generator::Generator;
-    use model::train::generator::{prepare_clips, CACHE_DIR};
-    let dm = model::dance::DanceModel::load(&a.model)?;
+    use corpus::dataset::{Dataset, DatasetOptions, Split};
+    use nets::generator::Generator;
+    use training::generator::{prepare_clips, CACHE_DIR};
+    let dm = nets::dance::DanceModel::load(&a.model)?;
     let cfg = dm.generator().config().clone();
     let dev = candle_core::Device::Cpu;
     let f32g = Generator::from_safetensors_bytes(
@@ -85,7 +85,7 @@ fn agreement(a: &Args, data: &std::path::Path, f32_bytes: &[u8], gguf: &[u8]) ->
     clips.extend(ds.clips(Split::Test).iter().cloned());
     let cache = a.model.join(CACHE_DIR);
     let (prepared, _) = prepare_clips(&clips, dm.tokenizer(), &cfg, Some(&cache), &mut |_, _| {})?;
-    match model::quantize::top1_agreement(&f32g, &qg, &prepared, cfg.train.seq_tokens, 256)? {
+    match training::agreement::top1_agreement(&f32g, &qg, &prepared, cfg.train.seq_tokens, 256)? {
         Some(p) => println!(
             "{{\"top1_agreement\": {p:.4}, \"held_out_clips\": {}}}",
             prepared.len()

@@ -12,13 +12,14 @@ use super::model_arg::{
     file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
 };
 use anyhow::{bail, Context as _};
-use firmware_host::audio::Playback;
-use firmware_host::bus::{open_bus, BusSpec};
-use firmware_host::clock::{Clock, SimClock, SystemClock};
-use firmware_host::output::OutputConfig;
-use firmware_host::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
-use firmware_host::show::{self, clip_job, MotionWorker, ShowParams, Track};
-use firmware_host::status::StatusLine;
+use driver::audio::Playback;
+use driver::bus::{open_bus, BusSpec};
+use driver::clock::{Clock, SimClock, SystemClock};
+use driver::output::OutputConfig;
+use driver::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
+use driver::show::{self, clip_job, dance_job, MotionWorker, ShowParams};
+use driver::status::StatusLine;
+use model::track::Track;
 use retarget::{FPS, FRAME_DIMS};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -123,7 +124,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             .clone()
             .unwrap_or_else(|| out_dir.join("preview.gif"))
     });
-    let stop = firmware_host::signals::stop_flag()?;
+    let stop = driver::signals::stop_flag()?;
     let mut worker = worker;
     worker
         .prefetch(PREFETCH_FRAMES, Duration::from_secs(300))
@@ -275,12 +276,20 @@ fn motion_worker(
             let w = MotionWorker::spawn("mathdance-motion", AHEAD_CHUNKS, clip_job(data, 8))?;
             Ok((path.display().to_string(), w))
         }
-        None => super::generate::model_worker(
-            args.dance.model.as_deref(),
-            track,
-            args.dance.sampling.options(genre)?,
-            (!args.no_beat_lock).then_some(warp),
-            AHEAD_CHUNKS,
-        ),
+        None => {
+            let name = match &args.dance.model {
+                Some(d) => format!("model {}", d.display()),
+                None => "the default model".to_string(),
+            };
+            let job = dance_job(
+                args.dance.model.clone(),
+                track.features_flat(),
+                track.frames(),
+                args.dance.sampling.options(genre)?,
+                (!args.no_beat_lock).then(|| (warp, track.beats_s.clone())),
+            );
+            let w = MotionWorker::spawn("mathdance-generator", AHEAD_CHUNKS, job)?;
+            Ok((name, w))
+        }
     }
 }

@@ -37,7 +37,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             path.display().to_string(),
         ),
         None => (
-            model::synth::demo_clip(DEMO_SECONDS, 0)
+            corpus::synth::demo_clip(DEMO_SECONDS, 0)
                 .context("cannot synthesise the demo dance")?
                 .dance
                 .motion,

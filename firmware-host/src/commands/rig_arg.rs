@@ -2,7 +2,7 @@
 //! XL430-W250 servos (ids 1..=N, ±90°), handy with the simulator.
 
 use anyhow::Context as _;
-use firmware_host::bus::sim::xl430_rig;
+use driver::bus::sim::xl430_rig;
 use retarget::rig::Rig;
 use std::path::Path;
 

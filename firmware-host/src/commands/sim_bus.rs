@@ -1,13 +1,12 @@
 //! `mathdance sim-bus`: emulated XL430 servos for a rig, served on a pseudo-terminal.
 
 use crate::commands::rig_arg::load_rig;
-use anyhow::Context as _;
-use firmware_host::bus::sim::pty::PtyServer;
-use firmware_host::bus::sim::{control_table, FaultSpec, SimDevice};
-use firmware_host::bus::sim_bus::{lock, sim_servos_for_rig};
-use firmware_host::clock::{Clock, SystemClock};
+use driver::bus::sim::pty::PtyServer;
+use driver::bus::sim::{control_table, FaultSpec, SimDevice};
+use driver::bus::sim_bus::{lock, sim_servos_for_rig};
+use driver::clock::{Clock, SystemClock};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -54,13 +53,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     let device = Arc::new(Mutex::new(device));
-    // One process-wide stop flag; see also `signals.rs` on the output branch.
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::Release))
-            .context("installing the Ctrl-C handler")?;
-    }
+    // The process-wide stop flag (Ctrl-C, SIGTERM, SIGHUP).
+    let stop = driver::signals::stop_flag()?;
     let server = PtyServer::start(device.clone(), &args.link)?;
     let target = std::fs::read_link(&args.link)
         .map(|p| p.display().to_string())

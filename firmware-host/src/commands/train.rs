@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
+use corpus::dataset::{Dataset, DatasetOptions, Split as DataSplit};
 use indicatif::{ProgressBar, ProgressStyle};
-use model::dataset::{Dataset, DatasetOptions, Split as DataSplit};
-use model::tokenizer::{QuantizerKind, TokenizerConfig};
-use model::train::tokenizer::{train_tokenizer, TrainOptions};
+use nets::tokenizer::{QuantizerKind, TokenizerConfig};
 use retarget::motion::Motion;
+use training::tokenizer::{train_tokenizer, TrainOptions};
 
 /// Train one stage of the model.
 #[derive(clap::Args, Debug)]
@@ -186,9 +186,9 @@ pub struct GeneratorArgs {
 }
 
 fn run_generator(a: GeneratorArgs) -> Result<()> {
-    use model::dataset::Split as S;
-    use model::generator::GeneratorConfig;
-    use model::train::generator::{
+    use corpus::dataset::Split as S;
+    use nets::generator::GeneratorConfig;
+    use training::generator::{
         check_tokenizer, prepare_clips, train_generator, GenTrainOptions, CACHE_DIR,
     };
     if let Some(n) = a.threads {
@@ -209,7 +209,7 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
     cfg.causal |= a.causal;
     cfg.validate()
         .with_context(|| format!("{}", a.config.display()))?;
-    let tokenizer = model::tokenizer::Tokenizer::load(&a.tokenizer)
+    let tokenizer = nets::tokenizer::Tokenizer::load(&a.tokenizer)
         .with_context(|| format!("cannot load the tokenizer from {}", a.tokenizer.display()))?;
     check_tokenizer(&tokenizer, &cfg, &a.tokenizer)?;
     let data = Dataset::open(
@@ -228,7 +228,7 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
         ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {pos}/{len} {msg}")
             .context("progress bar template")?,
     );
-    let prep = |split: S, what: &str| -> Result<Vec<model::train::generator::ClipData>> {
+    let prep = |split: S, what: &str| -> Result<Vec<training::generator::ClipData>> {
         bar.set_message(format!("{what} clips: features + tokens"));
         let (clips, skipped) = prepare_clips(
             data.clips(split),
@@ -304,7 +304,7 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
 
 /// Where training/evaluation motion comes from (exactly one of these).
 ///
-/// `--data` opens the folder with `model::dataset` (the FineDance layout, the procedural
+/// `--data` opens the folder with `corpus::dataset` (the FineDance layout, the procedural
 /// corpus, or any folder of motion files) and uses its deterministic split: training clips
 /// for training, validation and test clips as the held-out set.
 #[derive(clap::Args, Debug)]
@@ -377,7 +377,7 @@ impl MotionSource {
             }
             let clips = (minutes.ceil() as usize).max(1);
             for i in 0..clips {
-                let m = model::train::random_smooth_motion(1_000 + i as u64, 1800)?;
+                let m = corpus::random_smooth_motion(1_000 + i as u64, 1800)?;
                 if i % 10 == 9 {
                     split.held_out.push(m);
                 } else {

@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
+use corpus::dataset::{Dataset, DatasetOptions, Split};
+use evaluation::retrieval::data::{paired_clips, MusicSource, PairedClip};
+use evaluation::retrieval::{FeatureCache, RetrievalConfig};
 use indicatif::{ProgressBar, ProgressStyle};
-use model::dataset::{Dataset, DatasetOptions, Split};
-use model::retrieval::data::{paired_clips, MusicSource, PairedClip};
-use model::retrieval::{FeatureCache, RetrievalConfig};
-use model::train::retrieval::{train_retrieval, TrainOptions};
+use training::retrieval::{train_retrieval, TrainOptions};
 
 /// Options of `train retrieval`.
 #[derive(clap::Args, Debug)]

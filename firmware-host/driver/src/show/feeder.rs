@@ -1,0 +1,134 @@
+//! SMPL frames → timestamped servo targets: retargeting, limits and timing.
+//!
+//! Each 30 fps SMPL frame is mapped onto the rig ([`Retargeter`]), passed through the
+//! rig's limits ([`LimitFilter`]: soft saturation, velocity/acceleration braking and a
+//! two-stage smoothing with exactly one frame of lag) and stamped with the audio time it
+//! belongs to. The filter's one-frame lag is compensated here: the filter's output for
+//! frame `k` is stamped `(k − 1) / fps`, the time of the input it mostly reflects. The
+//! rig's actuator latency is compensated downstream, by the output loop, which commands
+//! at each tick the pose for `now + actuator_latency`.
+
+use crate::output::{TimedTargets, TooManyServos};
+use retarget::limits::LimitFilter;
+use retarget::mapping::Retargeter;
+use retarget::rig::Rig;
+use retarget::rig_error::RigError;
+use retarget::{Pose, Skeleton};
+
+/// Frames of lag the limit filter adds (see `retarget::limits`: `2(1−α)/α` = 1 tick).
+pub const FILTER_LAG_FRAMES: f64 = 1.0;
+
+/// Why a feeder could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum FeederError {
+    /// The rig cannot be retargeted onto (e.g. a bare URDF without drives).
+    #[error(transparent)]
+    Rig(#[from] RigError),
+    /// The rig has more servos than the output loop takes.
+    #[error(transparent)]
+    TooManyServos(#[from] TooManyServos),
+}
+
+/// Turns SMPL frames into [`TimedTargets`] for one rig (see the module docs).
+pub struct Feeder {
+    retargeter: Retargeter,
+    filter: LimitFilter,
+    pose: Pose,
+    raw: Vec<f32>,
+    out: Vec<f32>,
+    index: u64,
+    fps: f64,
+    t0_s: f64,
+}
+
+impl Feeder {
+    /// A feeder for `rig` at `fps` frames per second; frame 0 belongs to audio time
+    /// `t0_s`. The filter starts at the rig's rest pose.
+    pub fn new(rig: &Rig, fps: f32, t0_s: f64) -> Result<Self, FeederError> {
+        let retargeter = Retargeter::try_new(rig, &Skeleton::smpl_neutral())?;
+        let n = rig.servos.len();
+        // Checked once here so `push` cannot fail later.
+        TimedTargets::new(0.0, &vec![0.0; n])?;
+        let mut filter = LimitFilter::new(rig, 1.0 / fps);
+        filter.reset(&rig.rest_pose_deg());
+        Ok(Self {
+            retargeter,
+            filter,
+            pose: Pose::rest(),
+            raw: vec![0.0; n],
+            out: vec![0.0; n],
+            index: 0,
+            fps: f64::from(fps),
+            t0_s,
+        })
+    }
+
+    /// Audio time the next frame belongs to, before lag compensation.
+    pub fn next_frame_time_s(&self) -> f64 {
+        self.t0_s + self.index as f64 / self.fps
+    }
+
+    /// Retargets and limits one SMPL frame (147 floats) and stamps it.
+    pub fn push(&mut self, frame: &[f32]) -> TimedTargets {
+        self.pose.set_from_frame(frame);
+        self.retargeter.frame_deg(&self.pose, &mut self.raw);
+        self.filter.apply(&self.raw, &mut self.out);
+        let t_s = self.t0_s + (self.index as f64 - FILTER_LAG_FRAMES) / self.fps;
+        self.index += 1;
+        // Invariant: the servo count was checked against MAX_SERVOS in `new`.
+        TimedTargets::new(t_s, &self.out).unwrap_or_else(|_| TimedTargets {
+            t_s,
+            deg: heapless::Vec::new(),
+        })
+    }
+
+    /// The limited angles of the last frame pushed, degrees, rig order.
+    pub fn angles(&self) -> &[f32] {
+        &self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rig() -> Rig {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../configs/rigs/humanoid20.toml");
+        Rig::load(&path).unwrap()
+    }
+
+    #[test]
+    fn rest_frames_stay_at_rest_and_are_stamped_one_frame_early() {
+        let rig = rig();
+        let mut f = Feeder::new(&rig, 30.0, 0.0).unwrap();
+        let rest = Pose::rest().to_frame();
+        let a = f.push(&rest);
+        let b = f.push(&rest);
+        assert!((a.t_s + 1.0 / 30.0).abs() < 1e-12);
+        assert!(b.t_s.abs() < 1e-12);
+        assert_eq!(a.deg.len(), rig.servos.len());
+        assert!(b.deg.iter().all(|d| d.abs() < 1e-4), "{:?}", b.deg);
+    }
+
+    #[test]
+    fn targets_stay_inside_the_limits_for_garbage_frames() {
+        let rig = rig();
+        let mut f = Feeder::new(&rig, 30.0, 0.0).unwrap();
+        for k in 0..60 {
+            let frame: Vec<f32> = (0..147)
+                .map(|i| {
+                    if k % 7 == 0 {
+                        f32::NAN
+                    } else {
+                        ((i * k) as f32).sin() * 50.0
+                    }
+                })
+                .collect();
+            let t = f.push(&frame);
+            for (d, s) in t.deg.iter().zip(&rig.servos) {
+                assert!(d.is_finite() && *d >= s.min_deg && *d <= s.max_deg, "{d}");
+            }
+        }
+    }
+}
