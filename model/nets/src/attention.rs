@@ -44,9 +44,9 @@
 //! order of keys inside the ring buffer does not matter; only which positions are visible.
 
 use candle_core::{Device, Result, Tensor, D};
-use candle_nn::{Module, VarBuilder};
+use candle_nn::Module;
 
-use crate::quantize::{linear, linear_no_bias, QLinear as Linear};
+use crate::quantize::{linear, linear_no_bias, QLinear as Linear, Weights};
 
 /// Which keys a query position may attend to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -125,7 +125,7 @@ pub struct MultiHeadAttention {
 
 impl MultiHeadAttention {
     /// Creates the projections for model width `d_model` split into `n_heads` heads.
-    pub fn new(d_model: usize, n_heads: usize, vb: VarBuilder) -> Result<Self> {
+    pub fn new(d_model: usize, n_heads: usize, vb: Weights) -> Result<Self> {
         if n_heads == 0 || d_model % n_heads != 0 {
             candle_core::bail!("d_model {d_model} is not divisible by n_heads {n_heads}");
         }
@@ -449,8 +449,8 @@ mod tests {
     fn streaming_attention_equals_masked_full_attention() -> Result<()> {
         let dev = Device::Cpu;
         let vm = VarMap::new();
-        let vb = VarBuilder::from_varmap(&vm, DType::F32, &dev);
-        let mha = MultiHeadAttention::new(8, 2, vb)?;
+        let vb = candle_nn::VarBuilder::from_varmap(&vm, DType::F32, &dev);
+        let mha = MultiHeadAttention::new(8, 2, Weights::f32(vb))?;
         let kind = MaskKind::Sliding {
             window: 4,
             stride: 2,

@@ -801,4 +801,81 @@ pub(crate) mod tests {
         let e = DanceModel::load(dir.path()).unwrap_err();
         assert!(e.to_string().contains(GENERATOR_GGUF_FILE), "{e}");
     }
+
+    fn tiny_generator() -> (crate::generator::GeneratorConfig, candle_nn::VarMap) {
+        let mut cfg = tiny_configs().1;
+        cfg.d_model = 256; // wide enough for q4k's 256-blocks
+        cfg.d_ffn = 256;
+        cfg.feature_dim = 4; // 8 × 4 = 32 music inputs: fc1 is quantized too
+        cfg.codebook_size = 40;
+        let vm = candle_nn::VarMap::new();
+        let vb = crate::nn::seeded_var_builder(&vm, 3, &Device::Cpu);
+        crate::generator::Generator::new(&cfg, vb).unwrap();
+        (cfg, vm)
+    }
+
+    #[test]
+    fn quantized_logits_are_close_to_f32() {
+        use crate::generator::Generator;
+        let (cfg, vm) = tiny_generator();
+        let dir = tempfile::tempdir().unwrap();
+        let st = dir.path().join("g.safetensors");
+        vm.save(&st).unwrap();
+        let bytes = std::fs::read(&st).unwrap();
+        let f32g = Generator::load(&cfg, &st, &Device::Cpu).unwrap();
+        assert_eq!(f32g.quantized_layers(), 0);
+        let frames: Vec<f32> = (0..cfg.music_in_dim())
+            .map(|i| (i as f32 * 0.3).sin())
+            .collect();
+        for (dtype, tol) in [
+            (crate::quantize::QuantDType::Q8_0, 0.05),
+            (crate::quantize::QuantDType::Q4K, 0.3),
+        ] {
+            let (gguf, report) =
+                crate::quantize::quantize_safetensors(&bytes, &cfg.to_toml_string(), dtype, &st)
+                    .unwrap();
+            assert!(report.out_bytes < report.f32_bytes / 2, "{report:?}");
+            let w = crate::quantize::read_gguf(&gguf, Path::new("g.gguf")).unwrap();
+            assert_eq!(
+                w.config_toml.as_deref(),
+                Some(cfg.to_toml_string().as_str())
+            );
+            let qg =
+                Generator::from_gguf_bytes(&cfg, &gguf, Path::new("g.gguf"), &Device::Cpu).unwrap();
+            assert_eq!(qg.quantized_layers(), report.quantized.len());
+            assert!(qg.quantized_layers() > 20);
+            let (mut a, mut b) = (f32g.start(Some(1)).unwrap(), qg.start(Some(1)).unwrap());
+            let (mut worst, mut scale) = (0.0f32, 0.0f32);
+            for i in 0..12u32 {
+                let x = f32g
+                    .step(&mut a, i % 40, (3 * i) % 40, &frames)
+                    .unwrap()
+                    .to_vec();
+                let y = qg.step(&mut b, i % 40, (3 * i) % 40, &frames).unwrap();
+                for (p, q) in x.iter().zip(y) {
+                    worst = worst.max((p - q).abs());
+                    scale = scale.max(p.abs());
+                }
+            }
+            println!("{dtype:?}: max |Δlogit| {worst} of {scale}");
+            assert!(
+                worst <= tol * scale,
+                "{dtype:?}: max |Δlogit| {worst} of {scale}"
+            );
+        }
+        // a GGUF for another config is refused, naming the file
+        let (gguf, _) = crate::quantize::quantize_safetensors(
+            &bytes,
+            "",
+            crate::quantize::QuantDType::Q8_0,
+            &st,
+        )
+        .unwrap();
+        let mut other = cfg.clone();
+        other.d_ffn = 128;
+        let e = Generator::from_gguf_bytes(&other, &gguf, Path::new("x/g.gguf"), &Device::Cpu)
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("x/g.gguf"), "{e}");
+    }
 }

@@ -36,13 +36,15 @@ use std::path::Path;
 
 use candle_core::{DType, Device, Result as CResult, Tensor};
 use candle_nn::{embedding, Embedding, Init, Module, VarBuilder};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 
 use crate::attention::{AttentionScratch, KvCache, MaskKind, MultiHeadAttention};
 use crate::mamba::{MambaBlock, MambaConfig, MambaState};
-use crate::nn::LayerNorm;
-use crate::quantize::{linear, QLinear as Linear};
+use crate::nn::{Dropout, LayerNorm};
+use crate::quantize::{linear, QLinear as Linear, Weights};
 
 /// The generator's config file inside a model folder (a `[generator]` table).
 pub const GENERATOR_CONFIG_FILE: &str = "generator.toml";
@@ -431,61 +433,22 @@ impl FeedForward {
         self.fc1.is_quantized() as usize + self.fc2.is_quantized() as usize
     }
 
-    fn new(d: usize, hidden: usize, vb: VarBuilder) -> CResult<Self> {
+    fn new(d: usize, hidden: usize, vb: Weights) -> CResult<Self> {
         Ok(Self {
             fc1: linear(d, hidden, vb.pp("fc1"))?,
             fc2: linear(hidden, d, vb.pp("fc2"))?,
         })
     }
 
-    fn forward(&self, x: &Tensor, dropout: f32) -> CResult<Tensor> {
+    fn forward(&self, x: &Tensor, dropout: Dropout) -> CResult<Tensor> {
         let h = self.fc1.forward(x)?.gelu()?;
         self.fc2.forward(&drop(&h, dropout)?)
     }
 }
 
-thread_local! {
-    /// The dropout generator of the [`Generator::forward_train`] call running on this
-    /// thread (candle's CPU RNG cannot be seeded, so seeded runs draw masks here).
-    static DROPOUT_RNG: std::cell::RefCell<Option<rand_chacha::ChaCha8Rng>> =
-        const { std::cell::RefCell::new(None) };
-}
-
-/// Inverted dropout: zeroes each element with probability `p` and scales the rest by
-/// 1/(1−p). Masks come from the seeded per-call generator when one is set.
-fn drop(x: &Tensor, p: f32) -> CResult<Tensor> {
-    if p <= 0.0 {
-        return Ok(x.clone());
-    }
-    let seeded = DROPOUT_RNG.with(|cell| {
-        cell.borrow_mut().as_mut().map(|rng| {
-            let keep = 1.0 / (1.0 - p);
-            (0..x.elem_count())
-                .map(|_| if rng.random::<f32>() >= p { keep } else { 0.0 })
-                .collect::<Vec<f32>>()
-        })
-    });
-    match seeded {
-        Some(mask) => x.mul(&Tensor::from_vec(mask, x.shape(), x.device())?),
-        None => candle_nn::ops::dropout(x, p),
-    }
-}
-
-/// Clears the per-thread dropout generator when a seeded forward pass ends (or fails).
-struct DropoutSeedGuard;
-
-impl DropoutSeedGuard {
-    fn set(seed: u64) -> Self {
-        use rand::SeedableRng;
-        DROPOUT_RNG.with(|c| *c.borrow_mut() = Some(rand_chacha::ChaCha8Rng::seed_from_u64(seed)));
-        Self
-    }
-}
-
-impl Drop for DropoutSeedGuard {
-    fn drop(&mut self) {
-        DROPOUT_RNG.with(|c| *c.borrow_mut() = None);
-    }
+/// Inverted dropout at `p`'s rate, masks from `p`'s generator.
+fn drop(x: &Tensor, p: Dropout) -> CResult<Tensor> {
+    p.apply(x)
 }
 
 /// A pre-norm Mamba sub-module (`ln` + `mamba`).
@@ -496,12 +459,12 @@ struct MambaSub {
 }
 
 impl MambaSub {
-    fn new(cfg: &GeneratorConfig, vb: VarBuilder) -> CResult<Option<Self>> {
+    fn new(cfg: &GeneratorConfig, vb: Weights) -> CResult<Option<Self>> {
         if cfg.no_mamba {
             return Ok(None);
         }
         Ok(Some(Self {
-            ln: LayerNorm::new(cfg.d_model, vb.pp("ln"))?,
+            ln: LayerNorm::new(cfg.d_model, vb.tensors("ln"))?,
             mamba: MambaBlock::new(cfg.mamba(), vb.pp("mamba"))?,
         }))
     }
@@ -515,9 +478,9 @@ struct AttnSub {
 }
 
 impl AttnSub {
-    fn new(cfg: &GeneratorConfig, vb: VarBuilder) -> CResult<Self> {
+    fn new(cfg: &GeneratorConfig, vb: Weights) -> CResult<Self> {
         Ok(Self {
-            ln: LayerNorm::new(cfg.d_model, vb.pp("ln"))?,
+            ln: LayerNorm::new(cfg.d_model, vb.tensors("ln"))?,
             attn: MultiHeadAttention::new(cfg.d_model, cfg.n_heads, vb.pp("attn"))?,
         })
     }
@@ -531,14 +494,14 @@ struct FfnSub {
 }
 
 impl FfnSub {
-    fn new(cfg: &GeneratorConfig, vb: VarBuilder) -> CResult<Self> {
+    fn new(cfg: &GeneratorConfig, vb: Weights) -> CResult<Self> {
         Ok(Self {
-            ln: LayerNorm::new(cfg.d_model, vb.pp("ln"))?,
+            ln: LayerNorm::new(cfg.d_model, vb.tensors("ln"))?,
             ffn: FeedForward::new(cfg.d_model, cfg.d_ffn, vb.pp("ffn"))?,
         })
     }
 
-    fn residual(&self, x: &Tensor, p: f32) -> CResult<Tensor> {
+    fn residual(&self, x: &Tensor, p: Dropout) -> CResult<Tensor> {
         x + drop(&self.ffn.forward(&self.ln.forward(x)?, p)?, p)?
     }
 }
@@ -552,7 +515,7 @@ struct EncoderLayer {
 }
 
 impl EncoderLayer {
-    fn new(cfg: &GeneratorConfig, vb: VarBuilder) -> CResult<Self> {
+    fn new(cfg: &GeneratorConfig, vb: Weights) -> CResult<Self> {
         Ok(Self {
             mamba: MambaSub::new(cfg, vb.pp("mamba"))?,
             self_attn: AttnSub::new(cfg, vb.pp("self_attn"))?,
@@ -560,7 +523,7 @@ impl EncoderLayer {
         })
     }
 
-    fn forward(&self, x: &Tensor, mask: &Tensor, p: f32) -> CResult<Tensor> {
+    fn forward(&self, x: &Tensor, mask: &Tensor, p: Dropout) -> CResult<Tensor> {
         let mut x = x.clone();
         if let Some(m) = &self.mamba {
             x = (&x + drop(&m.mamba.forward(&m.ln.forward(&x)?)?, p)?)?;
@@ -582,7 +545,7 @@ struct DecoderLayer {
 }
 
 impl DecoderLayer {
-    fn new(cfg: &GeneratorConfig, vb: VarBuilder) -> CResult<Self> {
+    fn new(cfg: &GeneratorConfig, vb: Weights) -> CResult<Self> {
         Ok(Self {
             mamba: MambaSub::new(cfg, vb.pp("mamba"))?,
             self_attn: AttnSub::new(cfg, vb.pp("self_attn"))?,
@@ -598,7 +561,7 @@ impl DecoderLayer {
         music: &Tensor,
         genre: &Tensor,
         mask: &Tensor,
-        p: f32,
+        p: Dropout,
     ) -> CResult<Tensor> {
         let mut x = x.clone();
         if let Some(m) = &self.mamba {
@@ -636,8 +599,14 @@ pub struct Generator {
 }
 
 impl Generator {
-    /// Creates (or, with a loading `vb`, loads) a generator for a validated `cfg`.
+    /// Creates (or, with a loading `vb`, loads) an f32 generator for a validated `cfg`.
     pub fn new(cfg: &GeneratorConfig, vb: VarBuilder) -> Result<Self> {
+        Self::from_weights(cfg, Weights::f32(vb))
+    }
+
+    /// A generator whose layers take their weights from `vb`: f32, or quantized where
+    /// `vb` holds quantized weights.
+    pub fn from_weights(cfg: &GeneratorConfig, vb: Weights) -> Result<Self> {
         cfg.validate()?;
         let d = cfg.d_model;
         let enc_layers = (0..cfg.n_enc_layers)
@@ -652,8 +621,8 @@ impl Generator {
             music_fc1: linear(cfg.music_in_dim(), d, vb.pp("music_in.fc1"))?,
             music_fc2: linear(d, d, vb.pp("music_in.fc2"))?,
             enc_layers,
-            music_ln: LayerNorm::new(d, vb.pp("music_ln"))?,
-            genre_embed: embedding(cfg.num_genres + 1, d, vb.pp("genre.embed"))?,
+            music_ln: LayerNorm::new(d, vb.tensors("music_ln"))?,
+            genre_embed: embedding(cfg.num_genres + 1, d, vb.tensors("genre.embed"))?,
             genre_ffn: FfnSub::new(cfg, vb.pp("genre.ffn"))?,
             genre_null: vb.get_with_hints(
                 (1, d),
@@ -663,10 +632,10 @@ impl Generator {
                     stdev: 1.0,
                 },
             )?,
-            upper_embed: embedding(cfg.codebook_size, d, vb.pp("upper_embed"))?,
-            lower_embed: embedding(cfg.codebook_size, d, vb.pp("lower_embed"))?,
+            upper_embed: embedding(cfg.codebook_size, d, vb.tensors("upper_embed"))?,
+            lower_embed: embedding(cfg.codebook_size, d, vb.tensors("lower_embed"))?,
             dec_layers,
-            dance_ln: LayerNorm::new(d, vb.pp("dance_ln"))?,
+            dance_ln: LayerNorm::new(d, vb.tensors("dance_ln"))?,
             head: linear(d, cfg.num_logits(), vb.pp("head"))?,
         })
     }
@@ -718,13 +687,15 @@ impl Generator {
             crate::quantize::QuantizeError::Format { message, .. } => weights_err(message),
             other => weights_err(other.to_string()),
         })?;
-        let vb = VarBuilder::from_tensors(w.f32, DType::F32, device);
-        let guard = crate::quantize::QStoreGuard::set(w.quantized);
-        let g = match Self::new(cfg, vb) {
+        let vb = Weights::with_quantized(
+            VarBuilder::from_tensors(w.f32, DType::F32, device),
+            w.quantized,
+        );
+        let g = match Self::from_weights(cfg, vb.clone()) {
             Err(GeneratorError::Candle(e)) => Err(weights_err(e.to_string())),
             other => other,
         }?;
-        let unused = guard.leftover();
+        let unused = vb.leftover();
         if !unused.is_empty() {
             return Err(weights_err(format!(
                 "quantized tensors not used by this config: {}",
@@ -765,7 +736,7 @@ impl Generator {
             .forward(&self.music_fc1.forward(chunks)?.gelu()?)
     }
 
-    fn genre_feature(&self, ids: &Tensor, p: f32) -> CResult<Tensor> {
+    fn genre_feature(&self, ids: &Tensor, p: Dropout) -> CResult<Tensor> {
         let e = self.genre_embed.forward(ids)?; // B × d
         self.genre_ffn.residual(&e, p)
     }
@@ -788,6 +759,34 @@ impl Generator {
         upper: &Tensor,
         lower: &Tensor,
         train: bool,
+    ) -> Result<Tensor> {
+        let rate = if train { self.cfg.dropout } else { 0.0 };
+        self.forward_with(music, genre, upper, lower, Dropout::unseeded(rate))
+    }
+
+    /// [`Self::forward`] in training mode with dropout masks drawn from a ChaCha generator
+    /// seeded by `dropout_seed`: the same seed gives the same masks and the same logits.
+    pub fn forward_train(
+        &self,
+        music: &Tensor,
+        genre: &Tensor,
+        upper: &Tensor,
+        lower: &Tensor,
+        dropout_seed: u64,
+    ) -> Result<Tensor> {
+        let masks = RefCell::new(ChaCha8Rng::seed_from_u64(dropout_seed));
+        let p = Dropout::seeded(self.cfg.dropout, &masks);
+        self.forward_with(music, genre, upper, lower, p)
+    }
+
+    /// The teacher-forced pass with dropout `p` in every residual branch.
+    fn forward_with(
+        &self,
+        music: &Tensor,
+        genre: &Tensor,
+        upper: &Tensor,
+        lower: &Tensor,
+        p: Dropout,
     ) -> Result<Tensor> {
         let cfg = &self.cfg;
         let (b, t) = upper.dims2()?;
@@ -817,7 +816,6 @@ impl Generator {
         check_ids("upper", upper, cfg.codebook_size)?;
         check_ids("lower", lower, cfg.codebook_size)?;
         check_ids("genre", genre, cfg.num_genres + 1)?;
-        let p = if train { cfg.dropout } else { 0.0 };
         let mask = cfg.mask_kind().build(t, &self.device)?;
 
         let mut m = self.music_in(&music.reshape((b, t, cfg.music_in_dim()))?)?;
@@ -839,20 +837,6 @@ impl Generator {
         Ok(self.head.forward(&self.dance_ln.forward(&x)?)?)
     }
 
-    /// [`Self::forward`] in training mode with dropout masks drawn from a ChaCha generator
-    /// seeded by `dropout_seed`: the same seed gives the same masks and the same logits.
-    pub fn forward_train(
-        &self,
-        music: &Tensor,
-        genre: &Tensor,
-        upper: &Tensor,
-        lower: &Tensor,
-        dropout_seed: u64,
-    ) -> Result<Tensor> {
-        let _guard = DropoutSeedGuard::set(dropout_seed);
-        self.forward(music, genre, upper, lower, true)
-    }
-
     /// A fresh streaming state for one sequence with an optional genre.
     pub fn start(&self, genre: Option<u8>) -> Result<GenState> {
         let cfg = &self.cfg;
@@ -866,7 +850,7 @@ impl Generator {
             Some(g) => g as u32,
             None => cfg.no_genre(),
         };
-        let g = self.genre_feature(&Tensor::new(&[gid], &self.device)?, 0.0)?; // 1 × d
+        let g = self.genre_feature(&Tensor::new(&[gid], &self.device)?, Dropout::OFF)?; // 1 × d
         let cap = cfg.mask_kind().cache_capacity();
         let mamba_state = || -> CResult<Option<MambaState>> {
             if cfg.no_mamba {
@@ -963,7 +947,7 @@ impl Generator {
                     .self_attn
                     .attn
                     .step_query(&h, &st.self_kv, first, scratch)?)?;
-            m = layer.ffn.residual(&m, 0.0)?;
+            m = layer.ffn.residual(&m, Dropout::OFF)?;
         }
         let m = self.music_ln.forward(&m)?;
 
@@ -985,7 +969,7 @@ impl Generator {
             let a = &layer.cross_genre;
             let h = a.ln.forward(&x)?;
             x = (&x + a.attn.step_query(&h, &st.genre_kv, 0, scratch)?)?;
-            x = layer.ffn.residual(&x, 0.0)?;
+            x = layer.ffn.residual(&x, Dropout::OFF)?;
         }
         let logits = self.head.forward(&self.dance_ln.forward(&x)?)?;
         state.logits.clear();

@@ -15,9 +15,9 @@
 //! `y · SiLU(z)` → `out_proj`. `A = −exp(A_log)`.
 
 use candle_core::{DType, Device, IndexOp, Result, Tensor, D};
-use candle_nn::{Init, Module, VarBuilder};
+use candle_nn::{Init, Module};
 
-use crate::quantize::{linear_from, linear_no_bias, QLinear as Linear};
+use crate::quantize::{linear_from, linear_no_bias, QLinear as Linear, Weights};
 
 /// Sizes of a Mamba block.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,7 +102,7 @@ impl MambaBlock {
     /// Creates (or loads) the block's weights. Fresh weights get the usual Mamba init:
     /// `A_log` uniform in [0, ln N] (A in [−N, −1]), `D` = 1, and a Δ bias such that
     /// softplus(bias) lies in [0.001, 0.1].
-    pub fn new(cfg: MambaConfig, vb: VarBuilder) -> Result<Self> {
+    pub fn new(cfg: MambaConfig, vb: Weights) -> Result<Self> {
         if cfg.d_conv < 2 {
             candle_core::bail!("mamba d_conv must be at least 2, got {}", cfg.d_conv);
         }
@@ -265,8 +265,8 @@ mod tests {
 
     fn block(cfg: MambaConfig) -> Result<(VarMap, MambaBlock)> {
         let vm = VarMap::new();
-        let vb = VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
-        let b = MambaBlock::new(cfg, vb)?;
+        let vb = candle_nn::VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
+        let b = MambaBlock::new(cfg, Weights::f32(vb))?;
         Ok((vm, b))
     }
 

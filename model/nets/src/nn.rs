@@ -13,6 +13,7 @@
 //! - [`Adam`]: Adam whose moments can be saved and restored, for checkpoint + resume
 //!   (candle's own `AdamW` keeps its state private).
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Mutex;
@@ -249,6 +250,59 @@ impl Module for Conv1d {
         cols.matmul(&w.t()?)?
             .broadcast_add(&self.bias)?
             .reshape((b, tout, out))
+    }
+}
+
+/// Dropout for one forward pass: the rate, and the generator its masks come from.
+/// Passed explicitly to every layer that drops (as candle's `Dropout::forward(xs, train)`
+/// takes its flag), so a seeded pass draws its masks in a fixed order from its own
+/// generator and nothing depends on the thread it runs on.
+#[derive(Debug, Clone, Copy)]
+pub struct Dropout<'r> {
+    rate: f32,
+    masks: Option<&'r RefCell<ChaCha8Rng>>,
+}
+
+impl Dropout<'static> {
+    /// No dropout (inference).
+    pub const OFF: Dropout<'static> = Dropout {
+        rate: 0.0,
+        masks: None,
+    };
+
+    /// Dropout at `rate` with masks from candle's generator (which cannot be seeded).
+    pub fn unseeded(rate: f32) -> Self {
+        Dropout { rate, masks: None }
+    }
+}
+
+impl<'r> Dropout<'r> {
+    /// Dropout at `rate` with masks drawn from `masks`: the same seed, the same masks.
+    pub fn seeded(rate: f32, masks: &'r RefCell<ChaCha8Rng>) -> Self {
+        Dropout {
+            rate,
+            masks: Some(masks),
+        }
+    }
+
+    /// Inverted dropout: zeroes each element with probability `rate` and scales the rest
+    /// by 1/(1−rate); the identity at rate 0.
+    pub fn apply(&self, x: &Tensor) -> Result<Tensor> {
+        let p = self.rate;
+        if p <= 0.0 {
+            return Ok(x.clone());
+        }
+        match self.masks {
+            Some(rng) => {
+                let keep = 1.0 / (1.0 - p);
+                let mut rng = rng.borrow_mut();
+                let mask: Vec<f32> = (0..x.elem_count())
+                    .map(|_| if rng.random::<f32>() >= p { keep } else { 0.0 })
+                    .collect();
+                x.mul(&Tensor::from_vec(mask, x.shape(), x.device())?)
+            }
+            None => candle_nn::ops::dropout(x, p),
+        }
     }
 }
 

@@ -10,14 +10,15 @@
 //! the metadata key [`GGUF_CONFIG_KEY`] (`generator.toml`'s text), so a GGUF file
 //! documents which model it belongs to.
 //!
-//! Loading ([`crate::generator::Generator::from_gguf_bytes`]) builds the generator from
-//! the f32 tensors as usual, while every linear layer whose weight is quantized in the
-//! file becomes a `QMatMul` over the quantized tensor (no f32 copy is kept).
+//! Loading builds the generator from a [`Weights`] holding the file's f32 tensors and its
+//! quantized ones: every linear layer whose weight is quantized in the file becomes a
+//! `QMatMul` over the quantized tensor (no f32 copy is kept).
 
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::Arc;
 
 use candle_core::quantized::{gguf_file, GgmlDType, QMatMul, QTensor};
@@ -194,38 +195,93 @@ pub fn read_gguf(bytes: &[u8], origin: &Path) -> Result<GgufWeights, QuantizeErr
     Ok(w)
 }
 
-thread_local! {
-    /// Quantized weights offered to [`linear`] / [`linear_no_bias`] while a generator is
-    /// being built from GGUF on this thread.
-    static QSTORE: RefCell<Option<HashMap<String, Arc<QTensor>>>> = const { RefCell::new(None) };
+/// Where a network's layers get their weights: every tensor from the f32 `VarBuilder`
+/// (trained, loaded or freshly initialised), except the linear weights a quantized file
+/// provides, which run as `QMatMul`. What a layer gets is decided by the `Weights` it is
+/// built from and nothing else (candle's `quantized_var_builder` makes the same choice);
+/// prefixes nest as in a `VarBuilder`, so a weight's name is its path on disk.
+#[derive(Clone)]
+pub struct Weights<'a> {
+    vb: VarBuilder<'a>,
+    /// Quantized linear weights by name, not yet taken by a layer (shared by every
+    /// prefix of one build).
+    quantized: Option<Rc<RefCell<HashMap<String, Arc<QTensor>>>>>,
 }
 
-/// Makes `weights` available to the layer constructors on this thread until dropped.
-pub(crate) struct QStoreGuard;
-
-impl QStoreGuard {
-    pub(crate) fn set(weights: HashMap<String, Arc<QTensor>>) -> Self {
-        QSTORE.with(|s| *s.borrow_mut() = Some(weights));
-        Self
+impl<'a> Weights<'a> {
+    /// f32 weights only (training, f32 inference).
+    pub fn f32(vb: VarBuilder<'a>) -> Self {
+        Self {
+            vb,
+            quantized: None,
+        }
     }
 
-    /// Names of the quantized weights no layer took (a file that does not fit the model).
-    pub(crate) fn leftover(&self) -> Vec<String> {
-        QSTORE.with(|s| {
-            let mut v: Vec<String> = s
-                .borrow()
-                .as_ref()
-                .map(|m| m.keys().cloned().collect())
-                .unwrap_or_default();
-            v.sort();
-            v
-        })
+    /// f32 tensors from `vb`, and the linear layers named in `quantized` quantized.
+    pub fn with_quantized(vb: VarBuilder<'a>, quantized: HashMap<String, Arc<QTensor>>) -> Self {
+        Self {
+            vb,
+            quantized: Some(Rc::new(RefCell::new(quantized))),
+        }
     }
-}
 
-impl Drop for QStoreGuard {
-    fn drop(&mut self) {
-        QSTORE.with(|s| *s.borrow_mut() = None);
+    /// The weights under `name` (as `VarBuilder::pp`).
+    pub fn pp<S: ToString>(&self, name: S) -> Self {
+        Self {
+            vb: self.vb.pp(name),
+            quantized: self.quantized.clone(),
+        }
+    }
+
+    /// The f32 tensors under `name`, for layers that are never quantized (norms,
+    /// embeddings, convolutions).
+    pub fn tensors<S: ToString>(&self, name: S) -> VarBuilder<'a> {
+        self.vb.pp(name)
+    }
+
+    /// An f32 tensor at this prefix (as `VarBuilder::get_with_hints`).
+    pub fn get_with_hints<S: Into<candle_core::Shape>>(
+        &self,
+        shape: S,
+        name: &str,
+        init: candle_nn::Init,
+    ) -> CResult<Tensor> {
+        self.vb.get_with_hints(shape, name, init)
+    }
+
+    /// The device the tensors live on.
+    pub fn device(&self) -> &Device {
+        self.vb.device()
+    }
+
+    /// Names of the quantized weights no layer took (a file that does not fit the
+    /// model), sorted.
+    pub fn leftover(&self) -> Vec<String> {
+        let mut v: Vec<String> = self
+            .quantized
+            .as_ref()
+            .map(|m| m.borrow().keys().cloned().collect())
+            .unwrap_or_default();
+        v.sort();
+        v
+    }
+
+    /// The quantized weight of the linear layer at this prefix, if the file has one.
+    fn take_quantized(&self, in_dim: usize, out_dim: usize) -> CResult<Option<QMatMul>> {
+        let Some(store) = &self.quantized else {
+            return Ok(None);
+        };
+        let key = format!("{}.weight", self.vb.prefix());
+        let Some(q) = store.borrow_mut().remove(&key) else {
+            return Ok(None);
+        };
+        if q.shape().dims() != [out_dim, in_dim] {
+            candle_core::bail!(
+                "shape mismatch for {key}: file has {:?}, the model needs [{out_dim}, {in_dim}]",
+                q.shape().dims()
+            )
+        }
+        Ok(Some(QMatMul::from_arc(q)?))
     }
 }
 
@@ -276,58 +332,41 @@ impl Module for QLinear {
     }
 }
 
-fn take_quantized(vb: &VarBuilder, in_dim: usize, out_dim: usize) -> CResult<Option<QMatMul>> {
-    let key = format!("{}.weight", vb.prefix());
-    let q = QSTORE.with(|s| s.borrow_mut().as_mut().and_then(|m| m.remove(&key)));
-    match q {
-        None => Ok(None),
-        Some(q) => {
-            if q.shape().dims() != [out_dim, in_dim] {
-                candle_core::bail!(
-                    "shape mismatch for {key}: file has {:?}, the model needs [{out_dim}, {in_dim}]",
-                    q.shape().dims()
-                )
-            }
-            Ok(Some(QMatMul::from_arc(q)?))
-        }
-    }
-}
-
-/// `candle_nn::linear` that picks up a quantized weight when one is offered.
-pub fn linear(in_dim: usize, out_dim: usize, vb: VarBuilder) -> CResult<QLinear> {
-    match take_quantized(&vb, in_dim, out_dim)? {
+/// `candle_nn::linear`, quantized when `w` holds a quantized weight for it.
+pub fn linear(in_dim: usize, out_dim: usize, w: Weights) -> CResult<QLinear> {
+    match w.take_quantized(in_dim, out_dim)? {
         Some(weight) => {
-            let bias = vb.get(out_dim, "bias")?;
+            let bias = w.vb.get(out_dim, "bias")?;
             Ok(QLinear::Quantized {
                 weight,
                 bias: Some(bias),
             })
         }
-        None => Ok(QLinear::F32(candle_nn::linear(in_dim, out_dim, vb)?)),
+        None => Ok(QLinear::F32(candle_nn::linear(in_dim, out_dim, w.vb)?)),
     }
 }
 
-/// `candle_nn::linear_no_bias` that picks up a quantized weight when one is offered.
-pub fn linear_no_bias(in_dim: usize, out_dim: usize, vb: VarBuilder) -> CResult<QLinear> {
-    match take_quantized(&vb, in_dim, out_dim)? {
+/// `candle_nn::linear_no_bias`, quantized when `w` holds a quantized weight for it.
+pub fn linear_no_bias(in_dim: usize, out_dim: usize, w: Weights) -> CResult<QLinear> {
+    match w.take_quantized(in_dim, out_dim)? {
         Some(weight) => Ok(QLinear::Quantized { weight, bias: None }),
         None => Ok(QLinear::F32(candle_nn::linear_no_bias(
-            in_dim, out_dim, vb,
+            in_dim, out_dim, w.vb,
         )?)),
     }
 }
 
 /// A linear layer from explicitly initialised f32 weight and bias (created in that
 /// order, so seeded initialisation is unchanged), or the quantized weight (and the
-/// bias) when one is offered for `vb`'s prefix.
+/// bias) when `w` holds one for its prefix.
 pub fn linear_from(
     in_dim: usize,
     out_dim: usize,
-    vb: &VarBuilder,
+    w: &Weights,
     weight: impl FnOnce() -> CResult<Tensor>,
     bias: impl FnOnce() -> CResult<Option<Tensor>>,
 ) -> CResult<QLinear> {
-    match take_quantized(vb, in_dim, out_dim)? {
+    match w.take_quantized(in_dim, out_dim)? {
         Some(w) => Ok(QLinear::Quantized {
             weight: w,
             bias: bias()?,
@@ -378,72 +417,5 @@ mod tests {
             .err()
             .unwrap();
         assert!(e.to_string().contains("w.safetensors"), "{e}");
-    }
-
-    fn tiny_generator() -> (crate::generator::GeneratorConfig, candle_nn::VarMap) {
-        let mut cfg = crate::dance::tests::tiny_configs().1;
-        cfg.d_model = 256; // wide enough for q4k's 256-blocks
-        cfg.d_ffn = 256;
-        cfg.feature_dim = 4; // 8 × 4 = 32 music inputs: fc1 is quantized too
-        cfg.codebook_size = 40;
-        let vm = candle_nn::VarMap::new();
-        let vb = crate::nn::seeded_var_builder(&vm, 3, &Device::Cpu);
-        crate::generator::Generator::new(&cfg, vb).unwrap();
-        (cfg, vm)
-    }
-
-    #[test]
-    fn quantized_logits_are_close_to_f32() {
-        use crate::generator::Generator;
-        let (cfg, vm) = tiny_generator();
-        let dir = tempfile::tempdir().unwrap();
-        let st = dir.path().join("g.safetensors");
-        vm.save(&st).unwrap();
-        let bytes = std::fs::read(&st).unwrap();
-        let f32g = Generator::load(&cfg, &st, &Device::Cpu).unwrap();
-        assert_eq!(f32g.quantized_layers(), 0);
-        let frames: Vec<f32> = (0..cfg.music_in_dim())
-            .map(|i| (i as f32 * 0.3).sin())
-            .collect();
-        for (dtype, tol) in [(QuantDType::Q8_0, 0.05), (QuantDType::Q4K, 0.3)] {
-            let (gguf, report) =
-                quantize_safetensors(&bytes, &cfg.to_toml_string(), dtype, &st).unwrap();
-            assert!(report.out_bytes < report.f32_bytes / 2, "{report:?}");
-            let w = read_gguf(&gguf, Path::new("g.gguf")).unwrap();
-            assert_eq!(
-                w.config_toml.as_deref(),
-                Some(cfg.to_toml_string().as_str())
-            );
-            let qg =
-                Generator::from_gguf_bytes(&cfg, &gguf, Path::new("g.gguf"), &Device::Cpu).unwrap();
-            assert_eq!(qg.quantized_layers(), report.quantized.len());
-            assert!(qg.quantized_layers() > 20);
-            let (mut a, mut b) = (f32g.start(Some(1)).unwrap(), qg.start(Some(1)).unwrap());
-            let (mut worst, mut scale) = (0.0f32, 0.0f32);
-            for i in 0..12u32 {
-                let x = f32g
-                    .step(&mut a, i % 40, (3 * i) % 40, &frames)
-                    .unwrap()
-                    .to_vec();
-                let y = qg.step(&mut b, i % 40, (3 * i) % 40, &frames).unwrap();
-                for (p, q) in x.iter().zip(y) {
-                    worst = worst.max((p - q).abs());
-                    scale = scale.max(p.abs());
-                }
-            }
-            println!("{dtype:?}: max |Δlogit| {worst} of {scale}");
-            assert!(
-                worst <= tol * scale,
-                "{dtype:?}: max |Δlogit| {worst} of {scale}"
-            );
-        }
-        // a GGUF for another config is refused, naming the file
-        let (gguf, _) = quantize_safetensors(&bytes, "", QuantDType::Q8_0, &st).unwrap();
-        let mut other = cfg.clone();
-        other.d_ffn = 128;
-        let e = Generator::from_gguf_bytes(&other, &gguf, Path::new("x/g.gguf"), &Device::Cpu)
-            .err()
-            .unwrap();
-        assert!(e.to_string().contains("x/g.gguf"), "{e}");
     }
 }

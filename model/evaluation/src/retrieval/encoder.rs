@@ -26,6 +26,7 @@ use rand_chacha::ChaCha8Rng;
 
 use nets::attention::MultiHeadAttention;
 use nets::nn::{activation, LayerNorm};
+use nets::quantize::Weights;
 
 /// Inverted dropout with probability `p`, masks drawn from `rng`; the identity when `rng`
 /// is `None` (inference) or `p` is 0.
@@ -103,7 +104,7 @@ impl EncoderLayer {
     ) -> Result<Self> {
         Ok(Self {
             ln1: LayerNorm::new(hidden, vb.pp("ln1"))?,
-            attn: MultiHeadAttention::new(hidden, heads, vb.pp("attn"))?,
+            attn: MultiHeadAttention::new(hidden, heads, Weights::f32(vb.pp("attn")))?,
             ln2: LayerNorm::new(hidden, vb.pp("ln2"))?,
             fc1: linear(hidden, ffn, vb.pp("fc1"))?,
             fc2: linear(ffn, hidden, vb.pp("fc2"))?,
