@@ -19,6 +19,7 @@ pub mod motion;
 pub mod motion_io;
 pub mod rig;
 pub mod rig_error;
+pub mod rig_source;
 mod rig_toml;
 pub mod rotation;
 pub mod skeleton;

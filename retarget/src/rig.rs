@@ -22,8 +22,8 @@
 use crate::rig_error::RigError;
 use crate::skeleton::Joint;
 use glam::{Mat3, Vec3};
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
 
 /// What the rig does when a servo faults (stops answering, reports a hardware error).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -469,42 +469,6 @@ impl Default for Rig {
 }
 
 impl Rig {
-    /// Load a rig from a `.toml` rig file or a bare `.urdf`.
-    pub fn load(path: &Path) -> Result<Rig, RigError> {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase);
-        let text = std::fs::read_to_string(path).map_err(|source| RigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        match ext.as_deref() {
-            Some("toml") => {
-                let base = path.parent().unwrap_or_else(|| Path::new("."));
-                Rig::from_toml_str(&text, base, path)
-            }
-            Some("urdf") => Rig::from_urdf_str(&text, path),
-            _ => Err(RigError::UnsupportedFile {
-                path: path.to_path_buf(),
-            }),
-        }
-    }
-
-    /// Parse and validate a rig TOML. `base_dir` resolves a referenced URDF; `origin`
-    /// names the file in errors.
-    pub fn from_toml_str(text: &str, base_dir: &Path, origin: &Path) -> Result<Rig, RigError> {
-        crate::rig_toml::parse_rig_toml(text, base_dir, origin)
-    }
-
-    /// A rig with one servo per independent revolute joint of a URDF (mimic joints
-    /// excluded), limits converted from radians, no drives. See
-    /// [`crate::urdf::Urdf::bare_rig`] for the defaults it fills in.
-    pub fn from_urdf_str(text: &str, origin: &Path) -> Result<Rig, RigError> {
-        let urdf = crate::urdf::Urdf::parse(text, origin)?;
-        urdf.bare_rig(origin)
-    }
-
     /// The servo called `name`, with its index.
     pub fn servo_by_name(&self, name: &str) -> Option<(usize, &Servo)> {
         self.servos.iter().enumerate().find(|(_, s)| s.name == name)
@@ -576,6 +540,184 @@ impl Rig {
             }
         }
         order
+    }
+}
+
+/// Field label for a servo: `servo "left_knee" (id 11)`.
+pub(crate) fn servo_label(s: &Servo) -> String {
+    format!("servo \"{}\" (id {})", s.name, s.id)
+}
+
+impl Rig {
+    /// Check the rig's invariants: unique ids/names/PWM channels, `min_deg ≤ 0 ≤ max_deg`
+    /// (0 = the SMPL rest pose; only when `zero_in_range`), positive finite velocity and
+    /// acceleration limits, direction ±1, limits inside what the controller can command,
+    /// poses of the right length within the limits, an acyclic mount tree, and limb
+    /// groups of one or two chained servos with non-parallel axes.
+    pub fn validate(&self, zero_in_range: bool) -> Result<(), RigError> {
+        let path = self.source.as_path();
+        let mut ids: HashMap<u8, &str> = HashMap::new();
+        let mut names: HashMap<&str, u8> = HashMap::new();
+        let mut channels: HashMap<(PwmKind, u8), &str> = HashMap::new();
+        for s in &self.servos {
+            let label = servo_label(s);
+            let f = |name: &str| format!("{label}.{name}");
+            if let Some(other) = ids.insert(s.id, &s.name) {
+                return Err(RigError::field(
+                    path,
+                    f("id"),
+                    format!("duplicate id {} (also servo \"{other}\")", s.id),
+                ));
+            }
+            if names.insert(&s.name, s.id).is_some() {
+                return Err(RigError::field(
+                    path,
+                    f("name"),
+                    format!("duplicate name \"{}\"", s.name),
+                ));
+            }
+            if s.name.is_empty() || s.name.contains(',') || s.name.contains('"') {
+                return Err(RigError::field(
+                    path,
+                    f("name"),
+                    "must be non-empty without commas or quotes (it is a CSV column)",
+                ));
+            }
+            if let Controller::Pwm { kind, channel, .. } = s.controller {
+                if let Some(other) = channels.insert((kind, channel), &s.name) {
+                    return Err(RigError::field(
+                        path,
+                        f("controller.channel"),
+                        format!(
+                            "{} channel {channel} is also used by servo \"{other}\"",
+                            kind.name()
+                        ),
+                    ));
+                }
+            }
+            for (v, name) in [
+                (s.min_deg, "min_deg"),
+                (s.max_deg, "max_deg"),
+                (s.zero_offset_deg, "zero_offset_deg"),
+            ] {
+                if !v.is_finite() {
+                    return Err(RigError::field(path, f(name), "must be finite"));
+                }
+            }
+            if s.min_deg > s.max_deg {
+                return Err(RigError::field(
+                    path,
+                    f("min_deg"),
+                    format!("min_deg {} > max_deg {}", s.min_deg, s.max_deg),
+                ));
+            }
+            if zero_in_range && !(s.min_deg <= 0.0 && 0.0 <= s.max_deg) {
+                return Err(RigError::field(
+                    path,
+                    f("min_deg"),
+                    format!(
+                        "[{}, {}] must contain 0 (the SMPL rest pose is every servo's zero)",
+                        s.min_deg, s.max_deg
+                    ),
+                ));
+            }
+            if !(s.max_vel_deg_s.is_finite() && s.max_vel_deg_s > 0.0) {
+                return Err(RigError::field(
+                    path,
+                    f("max_vel_deg_s"),
+                    format!("must be positive, got {}", s.max_vel_deg_s),
+                ));
+            }
+            if !(s.max_acc_deg_s2.is_finite() && s.max_acc_deg_s2 > 0.0) {
+                return Err(RigError::field(
+                    path,
+                    f("max_acc_deg_s2"),
+                    format!("must be positive, got {}", s.max_acc_deg_s2),
+                ));
+            }
+            if s.direction != 1.0 && s.direction != -1.0 {
+                return Err(RigError::field(
+                    path,
+                    f("direction"),
+                    format!("must be 1 or -1, got {}", s.direction),
+                ));
+            }
+            let (lo, hi) = s.controller.raw_range();
+            for (deg, name) in [(s.min_deg, "min_deg"), (s.max_deg, "max_deg")] {
+                let raw = s.deg_to_raw(deg);
+                if !(lo..=hi).contains(&raw) {
+                    return Err(RigError::field(path, f(name), format!("{deg}° is {raw:.0} in controller units, outside what {} accepts ({lo}..={hi})", s.controller.describe())));
+                }
+            }
+        }
+        for (pose, values) in &self.poses {
+            let field = format!("poses.{pose}");
+            if values.len() != self.servos.len() {
+                return Err(RigError::field(
+                    path,
+                    field,
+                    format!(
+                        "has {} values, the rig has {} servos",
+                        values.len(),
+                        self.servos.len()
+                    ),
+                ));
+            }
+            for (v, s) in values.iter().zip(&self.servos) {
+                if !(v.is_finite() && *v >= s.min_deg && *v <= s.max_deg) {
+                    return Err(RigError::field(
+                        path,
+                        field,
+                        format!(
+                            "{v}° for servo \"{}\" is outside [{}, {}]",
+                            s.name, s.min_deg, s.max_deg
+                        ),
+                    ));
+                }
+            }
+        }
+        if self.kinematic_order().len() != self.servos.len() {
+            return Err(RigError::field(
+                path,
+                "servo.parent",
+                "the servos' parents form a loop",
+            ));
+        }
+        self.validate_limb_groups()
+    }
+
+    /// Servo indices driving each limb, outermost first.
+    pub fn limb_groups(&self) -> BTreeMap<Limb, Vec<usize>> {
+        let mut groups: BTreeMap<Limb, Vec<usize>> = BTreeMap::new();
+        for i in self.kinematic_order() {
+            if let Drive::Limb { limb } = self.servos[i].drive {
+                groups.entry(limb).or_default().push(i);
+            }
+        }
+        groups
+    }
+
+    fn validate_limb_groups(&self) -> Result<(), RigError> {
+        let path = self.source.as_path();
+        for (limb, members) in self.limb_groups() {
+            let first = &self.servos[members[0]];
+            let field = format!("{}.drive", servo_label(first));
+            if members.len() > 2 {
+                return Err(RigError::field(path, field, format!("limb `{}` is driven by {} servos; at most 2 point a limb (drive a twist servo with `joint`/`axis`)", limb.name(), members.len())));
+            }
+            if let [a, b] = members[..] {
+                let sb = &self.servos[b];
+                if sb.geometry.parent != Some(a) {
+                    return Err(RigError::field(path, format!("{}.parent", servo_label(sb)), format!("the two servos of limb `{}` must be chained (this one mounted on \"{}\")", limb.name(), first.name)));
+                }
+                let w1 = first.geometry.origin_rot * first.geometry.axis;
+                let w2 = first.geometry.origin_rot * sb.geometry.origin_rot * sb.geometry.axis;
+                if w1.cross(w2).length() < 0.1 {
+                    return Err(RigError::field(path, format!("{}.axis", servo_label(sb)), format!("is (nearly) parallel to \"{}\"'s axis: the pair cannot point limb `{}`", first.name, limb.name())));
+                }
+            }
+        }
+        Ok(())
     }
 }
 

@@ -50,6 +50,14 @@ pub enum RigError {
         /// What is wrong with it.
         message: String,
     },
+    /// Neither a file nor the name of a shipped rig.
+    #[error("rig `{name}`: no such file, and not a shipped rig ({shipped})")]
+    UnknownRig {
+        /// What was given.
+        name: String,
+        /// The shipped rigs' names.
+        shipped: String,
+    },
     /// The file extension is neither `.toml` nor `.urdf`.
     #[error("{}: unsupported rig file type (expected .toml or .urdf)", path.display())]
     UnsupportedFile {

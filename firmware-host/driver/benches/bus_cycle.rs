@@ -6,9 +6,10 @@
 //! individual cycles it timed.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use driver::bus::sim::lock;
 use driver::bus::sim::pty::PtyServer;
 use driver::bus::sim::{control_table::addr, xl430_rig, FaultSpec, SimDevice};
-use driver::bus::sim_bus::{lock, sim_servos_for_rig};
+use driver::bus::sim_bus::sim_servos_for_rig;
 use driver::bus::{open_bus, BusSpec, ServoBus, SimBus, SimBusOptions};
 use driver::clock::{Clock, SimClock, SystemClock};
 use std::sync::{Arc, Mutex};

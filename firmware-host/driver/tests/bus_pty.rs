@@ -2,8 +2,9 @@
 //! exactly as hardware would be.
 
 use driver::bus::sim::pty::PtyServer;
+use driver::bus::sim::{lock, SharedDevice};
 use driver::bus::sim::{xl430_rig, FaultSpec, SimDevice};
-use driver::bus::sim_bus::{lock, sim_servos_for_rig, SharedDevice};
+use driver::bus::sim_bus::sim_servos_for_rig;
 use driver::bus::{open_bus, BusError, BusSpec, ServoBus};
 use driver::clock::{Clock, SystemClock};
 use std::path::PathBuf;

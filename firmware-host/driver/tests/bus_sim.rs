@@ -2,8 +2,8 @@
 //! the run completes, the host counts every injected fault, and no goal ever leaves the
 //! rig's limits.
 
+use driver::bus::sim::lock;
 use driver::bus::sim::{xl430_rig, DeviceStats, FaultSpec};
-use driver::bus::sim_bus::lock;
 use driver::bus::{BusError, ServoBus, SimBus, SimBusOptions};
 use driver::clock::{Clock, SimClock};
 use std::sync::Arc;

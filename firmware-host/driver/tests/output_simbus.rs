@@ -1,9 +1,10 @@
 //! The output loop on the simulated XL430 rig (real Protocol 2.0 bytes in memory) under
 //! simulated time: 60 s runs with each fault kind injected, Ctrl-C mid-run.
 
+use driver::bus::sim::lock;
+use driver::bus::sim::SharedDevice;
 use driver::bus::sim::{xl430_rig, FaultSpec};
-use driver::bus::sim_bus::SharedDevice;
-use driver::bus::sim_bus::{lock, SimBus, SimBusOptions};
+use driver::bus::sim_bus::{SimBus, SimBusOptions};
 use driver::clock::{Clock, SimClock};
 use driver::output::testing::{RecordingBus, WriteLog};
 use driver::output::{EndReason, OutputConfig, OutputLoop, RunReport, SendError, TimedTargets};

@@ -24,6 +24,7 @@ pub mod crc;
 pub mod frames;
 pub mod packet;
 pub mod stuffing;
+pub mod xseries;
 
 /// The four bytes every Protocol 2.0 packet starts with (`FF FF FD` + reserved `00`).
 pub const HEADER: [u8; 4] = [0xFF, 0xFF, 0xFD, 0x00];

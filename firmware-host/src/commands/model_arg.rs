@@ -6,28 +6,18 @@ use anyhow::{bail, Context as _};
 use driver::output::EndReason;
 use driver::show::{ShowEnd, ShowOutcome};
 use retarget::rig::Rig;
+use retarget::rig_source::RigSource;
 use std::path::{Path, PathBuf};
 
-/// The bundled rig, embedded so `replay` works from any directory.
-const HUMANOID20_TOML: &str = include_str!("../../../configs/rigs/humanoid20.toml");
-const HUMANOID20_URDF: &str = include_str!("../../../configs/rigs/humanoid20.urdf");
+/// The rig `replay`, `live` and `generate` dance on without `--rig`.
+pub const DEFAULT_RIG: &str = "humanoid20";
 
-/// What the embedded rig is called in messages.
-pub const DEFAULT_RIG_NAME: &str = "configs/rigs/humanoid20.toml (embedded)";
-
-/// The embedded `configs/rigs/humanoid20.toml` (with its URDF).
+/// The shipped humanoid20, embedded so `replay` works from any directory.
 pub fn default_rig() -> anyhow::Result<Rig> {
-    let dir = tempfile::tempdir().context("embedded rig: creating a temporary folder")?;
-    let toml = dir.path().join("humanoid20.toml");
-    std::fs::write(&toml, HUMANOID20_TOML)
-        .and_then(|()| std::fs::write(dir.path().join("humanoid20.urdf"), HUMANOID20_URDF))
-        .context("embedded rig: writing it to a temporary folder")?;
-    let mut rig = Rig::load(&toml).context("embedded rig")?;
-    rig.source = PathBuf::from(DEFAULT_RIG_NAME);
-    Ok(rig)
+    Ok(Rig::from_source(RigSource::Shipped(DEFAULT_RIG))?)
 }
 
-/// `--rig` if given (a rig file), else the embedded humanoid20.
+/// `--rig` if given (a rig file or a shipped rig's name), else the shipped humanoid20.
 pub fn rig_or_default(arg: Option<&str>) -> anyhow::Result<Rig> {
     match arg {
         Some(a) => super::rig_arg::load_rig(a),
@@ -131,7 +121,10 @@ mod tests {
     fn the_embedded_rig_loads() {
         let rig = default_rig().unwrap();
         assert_eq!(rig.servos.len(), 20);
-        assert_eq!(rig.source, PathBuf::from(DEFAULT_RIG_NAME));
+        assert_eq!(
+            rig.source,
+            PathBuf::from("configs/rigs/humanoid20.toml (embedded)")
+        );
     }
 }
 

@@ -4,7 +4,6 @@
 
 use anyhow::Context;
 use retarget::mapping::Retargeter;
-use retarget::rig::Rig;
 use retarget::Skeleton;
 use std::path::PathBuf;
 
@@ -14,9 +13,9 @@ pub struct Args {
     /// Motion file: `.npy` (T×147, or FineDance T×315), `.npz` (AMASS) or `.bvh`.
     /// Default: the embedded 20 s demo dance (procedural, seed 0).
     motion: Option<PathBuf>,
-    /// Rig file (`.toml` or bare `.urdf`).
-    #[arg(long, default_value = "configs/rigs/humanoid20.toml")]
-    rig: PathBuf,
+    /// Rig: a file (`.toml` or bare `.urdf`) or a shipped rig's name.
+    #[arg(long, default_value = super::model_arg::DEFAULT_RIG)]
+    rig: String,
     /// Output CSV (`t_s,<servo names>`, degrees).
     #[arg(short, long)]
     output: PathBuf,
@@ -30,7 +29,7 @@ const DEMO_SECONDS: f32 = 20.0;
 
 /// Run `retarget`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let rig = Rig::load(&args.rig).context("invalid rig")?;
+    let rig = super::rig_arg::load_rig(&args.rig).context("invalid rig")?;
     let (mut motion, source) = match &args.motion {
         Some(path) => (
             retarget::load_motion(path).context("cannot load motion")?,

@@ -2,9 +2,8 @@
 //! print its servo table.
 
 use anyhow::Context;
-use retarget::rig::{Drive, Rig};
+use retarget::rig::Drive;
 use std::io::Write;
-use std::path::PathBuf;
 
 /// Rig files: validation and inspection.
 #[derive(clap::Args, Debug)]
@@ -17,8 +16,8 @@ pub struct Args {
 enum RigCommand {
     /// Validate a rig file (.toml, or a bare .urdf) and print its servos.
     Check {
-        /// The rig file.
-        file: PathBuf,
+        /// The rig: a file, or a shipped rig's name (`humanoid20`, `puppet`).
+        file: String,
         /// Print `{"name", "servos": [{"name", "id", "min_deg", "max_deg", "max_vel_deg_s"}…]}`.
         #[arg(long)]
         json: bool,
@@ -42,8 +41,8 @@ fn json_f32(v: f32) -> serde_json::Value {
         .map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
-fn check(file: &std::path::Path, json: bool) -> anyhow::Result<()> {
-    let rig = Rig::load(file).context("invalid rig")?;
+fn check(file: &str, json: bool) -> anyhow::Result<()> {
+    let rig = super::rig_arg::load_rig(file).context("invalid rig")?;
     let mut out = std::io::stdout().lock();
     if json {
         let servos: Vec<serde_json::Value> = rig
@@ -67,7 +66,7 @@ fn check(file: &std::path::Path, json: bool) -> anyhow::Result<()> {
         out,
         "rig {} ({}): {} servos, actuator latency {} ms, on fault: {:?}",
         rig.name,
-        file.display(),
+        rig.source.display(),
         rig.servos.len(),
         rig.actuator_latency_ms,
         rig.on_fault

@@ -1,5 +1,6 @@
-//! The `--rig` argument shared by bus commands: a rig file, or `xl430xN` for N built-in
-//! XL430-W250 servos (ids 1..=N, ±90°), handy with the simulator.
+//! The `--rig` argument every command shares: a rig file, a shipped rig's name
+//! (`humanoid20`, `puppet`), or `xl430xN` for N built-in XL430-W250 servos (ids 1..=N,
+//! ±90°), handy with the simulator.
 
 use anyhow::Context as _;
 use driver::bus::sim::xl430_rig;
@@ -19,6 +20,6 @@ pub fn load_rig(arg: &str) -> anyhow::Result<Rig> {
             return Ok(xl430_rig(n));
         }
     }
-    // RigError already names the file.
-    Ok(Rig::load(path)?)
+    // RigError already names the file or the name.
+    Ok(Rig::open(arg)?)
 }

@@ -1,9 +1,10 @@
 //! `mathdance sim-bus`: emulated XL430 servos for a rig, served on a pseudo-terminal.
 
 use crate::commands::rig_arg::load_rig;
+use driver::bus::sim::lock;
 use driver::bus::sim::pty::PtyServer;
 use driver::bus::sim::{control_table, FaultSpec, SimDevice};
-use driver::bus::sim_bus::{lock, sim_servos_for_rig};
+use driver::bus::sim_bus::sim_servos_for_rig;
 use driver::clock::{Clock, SystemClock};
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;

@@ -577,7 +577,7 @@ impl DanceStream<'_> {
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
     use crate::generator::GeneratorTrainConfig;
     use crate::tokenizer::QuantizerKind;

@@ -9,9 +9,9 @@
 //! rig's speed and acceleration limits, so the servo itself enforces them too.
 
 use crate::bus::link::{DxlLink, LinkError, StatusReply};
-use crate::bus::sim::control_table::addr;
 use crate::bus::{BusError, FoundServo, ServoBus, ServoHealth};
 use retarget::rig::{Controller, Rig, Servo};
+use servo_protocol::xseries as addr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 

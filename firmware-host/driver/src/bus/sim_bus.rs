@@ -10,26 +10,20 @@
 
 use crate::bus::dynamixel::{rig_tick_range, DxlBus};
 use crate::bus::link::{DxlLink, LinkError, StatusReply};
-use crate::bus::sim::{DeviceStats, FaultSpec, Reply, SimDevice, SimServoConfig};
+use crate::bus::sim::{
+    lock, DeviceStats, FaultSpec, Reply, SharedDevice, SimDevice, SimServoConfig,
+};
 use crate::bus::{BusError, FoundServo, ServoBus, ServoHealth};
 use crate::clock::Clock;
 use retarget::rig::{Controller, Rig};
 use servo_protocol::packet::{encode_instruction, FrameError, PacketParser};
 use servo_protocol::{instruction as ins, BROADCAST_ID};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 
 /// How long a host waits for a status that never comes (the ROBOTIS SDK's 34 ms).
 pub const STATUS_TIMEOUT_S: f64 = 0.034;
 
 const CAP: usize = crate::bus::sim::device::PACKET_CAP;
-
-/// A shared handle on a simulated device (tests and the PTY server inspect it).
-pub type SharedDevice = Arc<Mutex<SimDevice>>;
-
-/// Locks a shared device; a poisoned lock (a panicking test thread) still yields the data.
-pub fn lock(d: &SharedDevice) -> MutexGuard<'_, SimDevice> {
-    d.lock().unwrap_or_else(|p| p.into_inner())
-}
 
 /// Options of the in-process simulated bus.
 #[derive(Debug, Clone, PartialEq)]

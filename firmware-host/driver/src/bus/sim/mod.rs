@@ -50,3 +50,12 @@ pub fn xl430_rig(n: usize) -> Rig {
         urdf: None,
     }
 }
+
+/// A shared handle on a simulated device (the in-process bus, the PTY server and tests
+/// inspect it).
+pub type SharedDevice = std::sync::Arc<std::sync::Mutex<SimDevice>>;
+
+/// Locks a shared device; a poisoned lock (a panicking test thread) still yields the data.
+pub fn lock(d: &SharedDevice) -> std::sync::MutexGuard<'_, SimDevice> {
+    d.lock().unwrap_or_else(|p| p.into_inner())
+}

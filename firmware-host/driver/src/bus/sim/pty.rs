@@ -6,7 +6,7 @@
 //! instruction). The `unplug` fault closes the PTY and removes the link; when the window
 //! ends a fresh PTY appears under the same link, as a USB adapter re-enumerating would.
 
-use crate::bus::sim_bus::{lock, SharedDevice};
+use super::{lock, SharedDevice};
 use crate::bus::BusError;
 use serial2::SerialPort;
 use std::io::ErrorKind;
