@@ -102,24 +102,10 @@ fn main() -> ExitCode {
     }
 }
 
-/// The error as one line: the outermost context, then each cause after a colon.
-///
-/// Library errors name their file and already include their cause's text in their own
-/// message (so they read well alone); a cause whose text the line already holds is not
-/// repeated.
+/// The error as one line: the outermost context, then each cause after a colon (every
+/// error prints only its own part; the chain supplies the rest).
 fn one_line(err: &anyhow::Error) -> String {
-    let mut line = String::new();
-    for cause in err.chain() {
-        let text = cause.to_string().replace('\n', " ");
-        if line.contains(&text) {
-            continue;
-        }
-        if !line.is_empty() {
-            line.push_str(": ");
-        }
-        line.push_str(&text);
-    }
-    line
+    format!("{err:#}").replace('\n', " ")
 }
 
 #[cfg(test)]
@@ -127,14 +113,14 @@ mod tests {
     use super::one_line;
 
     #[derive(Debug, thiserror::Error)]
-    #[error("clip.npy: {source}")]
+    #[error("clip.npy")]
     struct Wrapping {
         #[source]
         source: std::io::Error,
     }
 
     #[test]
-    fn causes_already_in_the_message_are_not_repeated() {
+    fn each_cause_is_printed_once_on_one_line() {
         let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
         let err = anyhow::Error::new(Wrapping { source: io }).context("cannot load motion");
         assert_eq!(one_line(&err), "cannot load motion: clip.npy: no such file");

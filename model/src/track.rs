@@ -21,7 +21,7 @@ pub enum TrackError {
     #[error(transparent)]
     Features(#[from] FeatureError),
     /// The bundled track could not be synthesised.
-    #[error("synthesising the bundled track: {0}")]
+    #[error("synthesising the bundled track")]
     Synth(#[from] SynthError),
     /// Nothing left to play (e.g. `--duration` shorter than a frame).
     #[error("{name}: the track is {seconds:.3} s long; at least one second is needed")]

@@ -9,6 +9,20 @@ use std::path::{Path, PathBuf};
 
 pub use crate::rig_error::RigError;
 
+/// An error and its causes on one line, `outer: inner: innermost`: how a library error
+/// becomes text where it must (a log line, a report field). Each error prints only its
+/// own part; the chain of `source()`s supplies the rest.
+pub fn one_line(e: &dyn std::error::Error) -> String {
+    let mut out = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        out.push_str(": ");
+        out.push_str(&c.to_string());
+        cause = c.source();
+    }
+    out.replace('\n', " ")
+}
+
 /// Pseudo-path carried by errors about motions or skeletons built in memory.
 pub const IN_MEMORY: &str = "<in-memory>";
 
@@ -16,7 +30,7 @@ pub const IN_MEMORY: &str = "<in-memory>";
 #[derive(Debug, thiserror::Error)]
 pub enum MotionError {
     /// The file could not be opened, read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file concerned.
         path: PathBuf,

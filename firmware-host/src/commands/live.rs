@@ -11,8 +11,9 @@ use driver::clock::{Clock, SimClock};
 use driver::live::{AudioClock, LiveConfig, LiveCounters, LiveJob, LiveReport};
 use driver::output::OutputConfig;
 use driver::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
-use driver::show::{self, error_chain, MotionWorker, ShowParams, ShowProgress};
+use driver::show::{self, MotionWorker, ShowParams, ShowProgress};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use retarget::error::one_line;
 use retarget::FRAME_DIMS;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
@@ -129,7 +130,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let job = LiveJob {
         source,
         load_model: Box::new(move || {
-            model::pipeline::load_model(model_dir.as_deref()).map_err(|e| error_chain(&e))
+            model::pipeline::load_model(model_dir.as_deref()).map_err(|e| one_line(&e))
         }),
         options,
         config: cfg,

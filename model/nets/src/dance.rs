@@ -48,7 +48,7 @@ use crate::tokenizer::{
 #[derive(Debug, thiserror::Error)]
 pub enum DanceError {
     /// A model file could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -65,7 +65,7 @@ pub enum DanceError {
     #[error(transparent)]
     Tokenizer(#[from] TokenizerError),
     /// The generator's config or weights are bad, or it rejected an input.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Generator {
         /// The generator file concerned (config or weights).
         path: PathBuf,

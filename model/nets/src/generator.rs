@@ -57,7 +57,7 @@ pub const GENERATOR_GGUF_FILE: &str = "generator.gguf";
 #[derive(Debug, thiserror::Error)]
 pub enum GeneratorError {
     /// A configuration file could not be read.
-    #[error("cannot read generator config {path}: {source}")]
+    #[error("cannot read generator config {path}")]
     Io {
         /// The file.
         path: std::path::PathBuf,

@@ -50,7 +50,7 @@ impl QuantDType {
 #[derive(Debug, thiserror::Error)]
 pub enum QuantizeError {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

@@ -48,7 +48,7 @@ pub const NORM_FILE: &str = "norm.json";
 #[derive(Debug, thiserror::Error)]
 pub enum TokenizerError {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -80,7 +80,7 @@ pub enum TokenizerError {
         message: String,
     },
     /// A tensor operation failed.
-    #[error("tensor operation failed: {0}")]
+    #[error("tensor operation failed")]
     Candle(#[from] candle_core::Error),
     /// A motion could not be built from decoded frames.
     #[error(transparent)]

@@ -48,13 +48,13 @@ pub enum TrainRetrievalError {
     #[error(transparent)]
     Model(#[from] RetrievalError),
     /// A tensor operation failed.
-    #[error("tensor operation failed: {0}")]
+    #[error("tensor operation failed")]
     Candle(#[from] candle_core::Error),
     /// A metric could not be computed.
     #[error(transparent)]
     Metrics(#[from] MetricsError),
     /// A file of the run could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

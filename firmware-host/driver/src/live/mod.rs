@@ -31,6 +31,7 @@ use model::beatlock::{
 use music::features::{FeatureExtractor, FeatureFrame, FEATURE_DIM};
 use nets::dance::{DanceModel, GenerateOptions};
 use nets::tokenizer::FRAMES_PER_TOKEN;
+use retarget::error::one_line;
 use retarget::motion::Pose;
 use retarget::{FPS, FRAME_DIMS};
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
@@ -241,11 +242,11 @@ fn run_pipeline(
         )));
     }
     let rate = source.sample_rate();
-    let mut extractor =
-        FeatureExtractor::new(rate).map_err(|e| JobError(format!("{}: {e}", source.describe())))?;
+    let mut extractor = FeatureExtractor::new(rate)
+        .map_err(|e| JobError(format!("{}: {}", source.describe(), one_line(&e))))?;
     let mut stream = model
         .stream(options)
-        .map_err(|e| JobError(format!("generator: {e}")))?;
+        .map_err(|e| JobError(format!("generator: {}", one_line(&e))))?;
     let fps = f64::from(FPS);
     let mut grid = TrackerGrid::default();
     let mut warp = BeatWarp::new(cfg.warp, cfg.delay_s(None));
@@ -262,7 +263,7 @@ fn run_pipeline(
         samples.clear();
         let n = source
             .read(&mut samples)
-            .map_err(|e| JobError(format!("{}: {e}", source.describe())))?;
+            .map_err(|e| JobError(format!("{}: {}", source.describe(), one_line(&e))))?;
         let arrived = Instant::now();
         read_total += n as u64;
         let audio_s = read_total as f64 / f64::from(rate);
@@ -287,12 +288,12 @@ fn run_pipeline(
             feats.clear();
             extractor
                 .finish(&mut feats)
-                .map_err(|e| JobError(format!("features: {e}")))?;
+                .map_err(|e| JobError(format!("features: {}", one_line(&e))))?;
         } else {
             feats.clear();
             extractor
                 .push_into(&samples, &mut feats)
-                .map_err(|e| JobError(format!("features: {e}")))?;
+                .map_err(|e| JobError(format!("features: {}", one_line(&e))))?;
         }
         for f in &feats {
             grid.update(f);
@@ -303,7 +304,7 @@ fn run_pipeline(
             if chunk.len() == FRAMES_PER_TOKEN * FEATURE_DIM {
                 let motion = stream
                     .push(&chunk)
-                    .map_err(|e| JobError(format!("generator: {e}")))?;
+                    .map_err(|e| JobError(format!("generator: {}", one_line(&e))))?;
                 chunk.clear();
                 warp.push_motion(&motion);
                 counters.tokens.fetch_add(1, Ordering::Relaxed);
@@ -313,7 +314,7 @@ fn run_pipeline(
         if ended {
             let tail = stream
                 .flush()
-                .map_err(|e| JobError(format!("generator: {e}")))?;
+                .map_err(|e| JobError(format!("generator: {}", one_line(&e))))?;
             warp.push_motion(&tail);
         }
         let delay = cfg.delay_s(grid.period());
@@ -426,7 +427,7 @@ mod tests {
                 t: 0,
                 fail_after: 16_000 * 8,
             }),
-            load_model: Box::new(|| model::weights::edge_dance_model().map_err(|e| e.to_string())),
+            load_model: Box::new(|| model::weights::edge_dance_model().map_err(|e| one_line(&e))),
             options: GenerateOptions::default(),
             config: LiveConfig::for_latency(0.03),
             clock: None,

@@ -30,6 +30,7 @@ pub mod jitter;
 mod report;
 mod rig_view;
 mod telemetry;
+#[cfg(any(test, feature = "testing"))]
 pub mod testing;
 
 pub use frames::{TimedTargets, TooManyServos, MAX_SERVOS};

@@ -44,7 +44,7 @@ pub enum PreviewError {
     #[error("preview: {0}")]
     Mismatch(String),
     /// The file could not be created or written.
-    #[error("preview {path}: {source}")]
+    #[error("preview {path}")]
     Io {
         /// The GIF path.
         path: PathBuf,

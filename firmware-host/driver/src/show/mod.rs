@@ -20,9 +20,7 @@ mod worker;
 
 pub use feeder::{Feeder, FeederError, FILTER_LAG_FRAMES};
 pub use monitor::{LiveStats, MonitoredBus, StatsSnapshot};
-pub use worker::{
-    clip_job, dance_job, error_chain, Emitter, JobError, MotionWorker, Next, Stopped,
-};
+pub use worker::{clip_job, dance_job, Emitter, JobError, MotionWorker, Next, Stopped};
 
 use crate::bus::ServoBus;
 use crate::clock::Clock;

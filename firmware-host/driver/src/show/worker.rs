@@ -10,6 +10,7 @@
 use model::beatlock::WarpConfig;
 use model::pipeline::{load_model, PipelineError, TrackStream};
 use nets::dance::GenerateOptions;
+use retarget::error::one_line;
 use retarget::FRAME_DIMS;
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -277,7 +278,7 @@ pub fn dance_job(
     beat_lock: Option<(WarpConfig, Vec<f64>)>,
 ) -> impl FnOnce(&mut Emitter) -> Result<(), JobError> + Send + 'static {
     move |em: &mut Emitter| {
-        let fail = |e: PipelineError| JobError(error_chain(&e));
+        let fail = |e: PipelineError| JobError(one_line(&e));
         let model = load_model(model_dir.as_deref()).map_err(fail)?;
         let mut stream =
             TrackStream::new(&model, &features, frames, &opts, beat_lock).map_err(fail)?;
@@ -286,18 +287,6 @@ pub fn dance_job(
         }
         Ok(())
     }
-}
-
-/// An error and its causes on one line, `outer: inner: innermost`.
-pub fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut out = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        out.push_str(": ");
-        out.push_str(&c.to_string());
-        cause = c.source();
-    }
-    out
 }
 
 #[cfg(test)]

@@ -274,10 +274,11 @@ impl Dataset {
             let motion = match load_motion(&file) {
                 Ok(m) => m,
                 Err(e) if opts.skip_bad => {
-                    tracing::warn!("skipping {}: {e}", file.display());
+                    let reason = retarget::error::one_line(&e);
+                    tracing::warn!("skipping {}: {reason}", file.display());
                     skipped.push(SkippedFile {
                         path: file.clone(),
-                        reason: e.to_string(),
+                        reason,
                     });
                     continue;
                 }

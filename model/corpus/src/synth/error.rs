@@ -6,7 +6,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
     /// A file or folder could not be created or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file or folder.
         path: PathBuf,
@@ -14,7 +14,7 @@ pub enum SynthError {
         source: std::io::Error,
     },
     /// The WAV writer failed.
-    #[error("{path}: writing WAV: {source}")]
+    #[error("{path}: writing WAV")]
     Wav {
         /// The file.
         path: PathBuf,
@@ -25,7 +25,7 @@ pub enum SynthError {
     #[error("{0}")]
     Motion(#[from] retarget::error::MotionError),
     /// A JSON file could not be encoded.
-    #[error("{path}: encoding JSON: {source}")]
+    #[error("{path}: encoding JSON")]
     Json {
         /// The file.
         path: PathBuf,

@@ -41,6 +41,7 @@ use music::audio::Audio;
 use music::beats::{beat_track, beat_track_bands};
 use music::features::{extract_frames, COL_ONSET, FEATURE_DIM};
 use music::genres::GENRES;
+use retarget::error::one_line;
 
 /// One test clip: its ground-truth dance, its music features and beats.
 #[derive(Debug, Clone)]
@@ -262,7 +263,7 @@ fn score_dances(
         let dance = dance.slice(0, clip.frames());
         let pos = joint_positions(&skel, &dance).map_err(|e| TableError::Row {
             row: row.to_string(),
-            message: format!("clip `{}`: {e}", clip.name),
+            message: format!("clip `{}`: {}", clip.name, one_line(&e)),
         })?;
         out.classic.push(clip_features(&pos, &fcfg)?);
         match crate::metrics::bas(&pos, &clip.beats_s, FPS) {
@@ -389,7 +390,7 @@ pub fn random_dances(clips: &[TestClip], seed: u64) -> Result<Vec<Motion>, Table
                 .collect();
             Motion::new(FPS, data).map_err(|e| TableError::Row {
                 row: "random".into(),
-                message: e.to_string(),
+                message: one_line(&e),
             })
         })
         .collect()

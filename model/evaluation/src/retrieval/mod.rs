@@ -36,7 +36,7 @@ pub const WEIGHTS_FILE: &str = "retrieval.safetensors";
 #[derive(Debug, thiserror::Error)]
 pub enum RetrievalError {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -71,6 +71,6 @@ pub enum RetrievalError {
     #[error(transparent)]
     Features(#[from] music::features::FeatureError),
     /// A tensor operation failed.
-    #[error("tensor operation failed: {0}")]
+    #[error("tensor operation failed")]
     Candle(#[from] candle_core::Error),
 }

@@ -94,7 +94,7 @@ pub enum FeatureError {
     #[error(transparent)]
     Audio(#[from] AudioError),
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
