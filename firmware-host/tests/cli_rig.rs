@@ -477,3 +477,31 @@ fn retarget_reads_bvh_motion() {
     assert_eq!(rows.len(), 30);
     assert!(rows.last().unwrap()[4] > 60.0, "{:?}", rows.last());
 }
+
+#[test]
+fn shipped_rigs_are_addressable_by_name_from_any_directory() {
+    let elsewhere = tempfile::tempdir().expect("temp dir");
+    let in_dir = |args: &[&str]| {
+        bin()
+            .args(args)
+            .current_dir(elsewhere.path())
+            .output()
+            .expect("run mathdance")
+    };
+    for (name, n) in [("humanoid20", 20), ("puppet", 9)] {
+        let o = in_dir(&["rig", "check", name, "--json"]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("valid JSON");
+        assert_eq!(v["servos"].as_array().map(Vec::len), Some(n), "{name}");
+    }
+    // retarget's default rig is the shipped humanoid20, so it works outside the repo too.
+    let o = in_dir(&["retarget", "-o", "angles.csv"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(elsewhere.path().join("angles.csv").exists());
+    // An unknown name is one line naming it and the rigs that do exist.
+    let o = in_dir(&["rig", "check", "humanoid21"]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("humanoid21") && err.contains("humanoid20, puppet"), "{err}");
+}

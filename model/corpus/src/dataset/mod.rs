@@ -15,7 +15,7 @@
 //! [`DatasetOptions::skip_bad`] — is logged, listed in [`Dataset::skipped`] and left out.
 //!
 //! ```no_run
-//! use crate::dataset::{windows, Dataset, DatasetOptions, NormStats, Split};
+//! use corpus::dataset::{windows, Dataset, DatasetOptions, NormStats, Split};
 //! let ds = Dataset::open("corpus".as_ref(), &DatasetOptions { skip_bad: true })?;
 //! let train = ds.clips(Split::Train);
 //! let stats = NormStats::from_clips(train)?;
@@ -23,7 +23,7 @@
 //!     let frames = train[clip].window(start, 360); // 360 × 147 f32
 //!     # let _ = (frames, &stats);
 //! }
-//! # Ok::<(), crate::dataset::DataError>(())
+//! # Ok::<(), corpus::dataset::DataError>(())
 //! ```
 
 pub mod error;

@@ -18,7 +18,7 @@
 //! motion are all typed errors.
 //!
 //! ```
-//! use crate::metrics::{fid, FeatureSet};
+//! use evaluation::metrics::{fid, FeatureSet};
 //! let a = FeatureSet::new(2, vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0]).unwrap();
 //! let b = a.map(|x| x + 3.0).unwrap();
 //! // A pure mean shift by d = (3, 3) gives |d|^2 = 18.
