@@ -503,5 +503,8 @@ fn shipped_rigs_are_addressable_by_name_from_any_directory() {
     assert!(!o.status.success());
     let err = stderr(&o);
     assert_eq!(err.trim().lines().count(), 1, "{err}");
-    assert!(err.contains("humanoid21") && err.contains("humanoid20, puppet"), "{err}");
+    assert!(
+        err.contains("humanoid21") && err.contains("humanoid20, puppet"),
+        "{err}"
+    );
 }

@@ -1,6 +1,6 @@
 //! BVH import of foreign skeletons: limb directions of the SMPL result match the source.
 
-mod bvh_support;
+use crate::bvh_support;
 
 use std::collections::HashMap;
 use std::path::Path;

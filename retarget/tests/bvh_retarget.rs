@@ -2,7 +2,7 @@
 //! by the test → SMPL (BVH import) → humanoid20 servo angles (with limits) → the rig's
 //! own forward kinematics: its limbs point where the dancer's do.
 
-mod bvh_support;
+use crate::bvh_support;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

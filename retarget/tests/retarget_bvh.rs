@@ -2,7 +2,7 @@
 //! humanoid20 with small limb-direction error — measured both against the imported SMPL
 //! motion and, independently of the import, against the BVH's own joint positions.
 
-mod bvh_support;
+use crate::bvh_support;
 
 use bvh_support::{author, mixamo_skeleton, Layout, MotionSpec};
 use glam::{DQuat, DVec3, Mat3, Vec3};

@@ -2,7 +2,7 @@
 //! backwards, wrong lengths), no command leaves the rig's bounds.
 #![allow(clippy::needless_range_loop)] // servo indices address several parallel arrays
 
-mod output_common;
+use crate::output_common;
 
 use driver::output::guard::{Guard, ServoLimits};
 use driver::output::{OutputLoop, TimedTargets};

@@ -2,7 +2,7 @@
 //! soft start/stop, the watchdog, faults, reconnection, telemetry.
 #![allow(clippy::needless_range_loop)] // servo indices address several parallel arrays
 
-mod output_common;
+use crate::output_common;
 
 use driver::clock::Clock;
 use driver::output::testing::FakeEvent;

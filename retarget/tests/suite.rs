@@ -1,0 +1,15 @@
+//! Every integration test of this crate, linked into one test binary (one link instead
+//! of one per file; see ARCHITECTURE.md, "Rules that hold").
+
+mod bvh_import;
+mod bvh_parse;
+mod bvh_retarget;
+mod bvh_roundtrip;
+mod bvh_support;
+mod motion_io;
+mod motion_io_fuzz;
+mod retarget_bvh;
+mod retarget_mapping;
+mod rig_config;
+mod rig_limits_props;
+mod rotation_props;

@@ -1,0 +1,9 @@
+//! Every integration test of this crate, linked into one test binary (one link instead
+//! of one per file; see ARCHITECTURE.md, "Rules that hold").
+
+mod corpus_to_tokenizer;
+mod generate;
+mod live;
+mod quick_start;
+mod real_mocap;
+mod replay;
