@@ -37,6 +37,30 @@ pub enum Stage {
     Retrieval(RetrievalArgs),
     /// The paper's table (gt, random, model rows; retrieval and classic metrics).
     Generator(GeneratorArgs),
+    /// The beat trackers on annotated recordings: F-measure (±70 ms), CMLt, AMLt and
+    /// tempo Acc1/Acc2 per file and overall (mir_eval's definitions).
+    Beats(BeatsArgs),
+}
+
+/// Options of `eval beats`.
+#[derive(clap::Args, Debug)]
+pub struct BeatsArgs {
+    /// Folder of recordings (WAV, FLAC, MP3, OGG).
+    #[arg(long)]
+    pub audio: PathBuf,
+    /// Folder of beat annotations with the recordings' stems (`.beats`, `.txt` or
+    /// `.csv`: one beat a line, seconds first).
+    #[arg(long)]
+    pub annotations: PathBuf,
+    /// Score the causal online tracker (what `live` hears) instead of the offline one.
+    #[arg(long)]
+    pub online: bool,
+    /// Print {"files": [...], "overall": {...}} instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the tracked beats, one `<stem>.beats` file each, into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub estimates: Option<PathBuf>,
 }
 
 /// Options of `eval retrieval`.
@@ -119,7 +143,69 @@ pub fn run(args: Args) -> Result<()> {
         Stage::Tokenizer(a) => run_tokenizer(a),
         Stage::Retrieval(a) => run_retrieval(a),
         Stage::Generator(a) => run_generator(a),
+        Stage::Beats(a) => run_beats(a),
     }
+}
+
+fn run_beats(a: BeatsArgs) -> Result<()> {
+    use music::annotated::{mean, pairs, score_file, Tracker};
+    let tracker = if a.online {
+        Tracker::Online
+    } else {
+        Tracker::Offline
+    };
+    if let Some(dir) = &a.estimates {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+    }
+    let mut files = Vec::new();
+    for (audio, annotation) in pairs(&a.audio, &a.annotations)? {
+        let scored = score_file(&audio, &annotation, tracker)?;
+        if let Some(dir) = &a.estimates {
+            let path = dir.join(format!("{}.beats", scored.name));
+            let text: String = scored.beats_s.iter().map(|b| format!("{b:.4}\n")).collect();
+            std::fs::write(&path, text)
+                .with_context(|| format!("{}: cannot write", path.display()))?;
+        }
+        files.push(scored);
+    }
+    let overall = mean(&files);
+    if a.json {
+        let doc = serde_json::json!({
+            "tracker": if a.online { "online" } else { "offline" },
+            "files": files,
+            "overall": overall,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    let width = files.iter().map(|f| f.name.len()).max().unwrap_or(4).max(7);
+    println!(
+        "{:<width$} {:>6} {:>6} {:>6} {:>5} {:>5} {:>8} {:>8}",
+        "file", "F", "CMLt", "AMLt", "Acc1", "Acc2", "BPM", "ref BPM"
+    );
+    let yes = |b: bool| if b { "yes" } else { "no" };
+    for f in &files {
+        let s = &f.scores;
+        println!(
+            "{:<width$} {:>6.3} {:>6.3} {:>6.3} {:>5} {:>5} {:>8.1} {:>8.1}",
+            f.name,
+            s.f_measure,
+            s.cmlt,
+            s.amlt,
+            yes(s.acc1),
+            yes(s.acc2),
+            s.tempo_bpm,
+            s.reference_tempo_bpm
+        );
+    }
+    if let Some(m) = overall {
+        println!(
+            "{:<width$} {:>6.3} {:>6.3} {:>6.3} {:>5.2} {:>5.2}   ({} files)",
+            "mean", m.f_measure, m.cmlt, m.amlt, m.acc1, m.acc2, m.files
+        );
+    }
+    Ok(())
 }
 
 fn run_tokenizer(a: TokenizerArgs) -> Result<()> {

@@ -16,8 +16,8 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "q8_0")]
     pub dtype: Dtype,
     /// Output GGUF file (name it generator.gguf inside a model folder to have it loaded).
-    #[arg(short = 'o', long = "out")]
-    pub out: PathBuf,
+    #[arg(short, long)]
+    pub output: PathBuf,
     /// Report the top-1 token agreement of the quantized generator with the f32 one on
     /// this dataset's held-out (validation + test) clips, teacher-forced. Music features
     /// are read from (or cached in) MODEL/cache.
@@ -51,13 +51,14 @@ pub fn run(a: Args) -> Result<()> {
         Dtype::Q4k => QuantDType::Q4K,
     };
     let (bytes, report) = quantize_safetensors(&weights, &config, dtype, &wpath)?;
-    std::fs::write(&a.out, &bytes).with_context(|| format!("cannot write {}", a.out.display()))?;
+    std::fs::write(&a.output, &bytes)
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
     if let Some(data) = &a.agreement_data {
         agreement(&a, data, &weights, &bytes)?;
     }
     eprintln!(
         "{}: {} tensors quantized, {} kept f32; {:.2} MB f32 -> {:.2} MB",
-        a.out.display(),
+        a.output.display(),
         report.quantized.len(),
         report.kept_f32.len(),
         report.f32_bytes as f64 / 1e6,
@@ -79,7 +80,7 @@ fn agreement(a: &Args, data: &std::path::Path, f32_bytes: &[u8], gguf: &[u8]) ->
         &a.model.join(GENERATOR_WEIGHTS_FILE),
         &dev,
     )?;
-    let qg = Generator::from_gguf_bytes(&cfg, gguf, &a.out, &dev)?;
+    let qg = Generator::from_gguf_bytes(&cfg, gguf, &a.output, &dev)?;
     let ds = Dataset::open(data, &DatasetOptions::default()).context("cannot open the dataset")?;
     let mut clips: Vec<_> = ds.clips(Split::Val).to_vec();
     clips.extend(ds.clips(Split::Test).iter().cloned());

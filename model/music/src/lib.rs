@@ -9,6 +9,8 @@
 //! - [`beats`]: the offline tracker (a metrical-comb tempo and a dynamic-programming beat
 //!   path) and the online one the live pipeline runs.
 //! - [`genres`]: the FineDance genre list the generator is conditioned on.
+//! - [`annotated`]: the trackers scored on annotated recordings ([`beats::scores`]:
+//!   F-measure, CMLt, AMLt, tempo Acc1/Acc2 with mir_eval's definitions).
 //!
 //! No candle here: everything is plain DSP, so the crate (and its tests) build in
 //! seconds. It never prints and never exits: failures are typed errors.
@@ -21,6 +23,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod annotated;
 pub mod audio;
 pub mod beats;
 pub mod features;

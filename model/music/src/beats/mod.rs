@@ -15,6 +15,7 @@
 //! mean lag of the causal onset detector (see [`ONSET_LAG_FRAMES`]).
 
 mod online;
+pub mod scores;
 mod tempo;
 mod tracker;
 

@@ -281,7 +281,9 @@ fn refine_tempo(beats: &[f64], bpm: f32) -> Option<f32> {
 }
 
 /// Beat-tracking F-measure: estimated beats matched one-to-one to reference beats within
-/// `tolerance_s` (the MIREX convention uses 0.07 s). 1 when both are empty.
+/// `tolerance_s` (the MIREX convention uses 0.07 s). 1 when both are empty. The matching
+/// is a maximum one (as mir_eval's): for sorted events and one window, taking the
+/// earliest unmatched estimate in reach of each reference beat in turn is optimal.
 pub fn f_measure(reference: &[f64], estimated: &[f64], tolerance_s: f64) -> f64 {
     if reference.is_empty() && estimated.is_empty() {
         return 1.0;
@@ -289,19 +291,19 @@ pub fn f_measure(reference: &[f64], estimated: &[f64], tolerance_s: f64) -> f64 
     if reference.is_empty() || estimated.is_empty() {
         return 0.0;
     }
-    let mut used = vec![false; estimated.len()];
+    let mut reference = reference.to_vec();
+    let mut estimated = estimated.to_vec();
+    reference.sort_by(f64::total_cmp);
+    estimated.sort_by(f64::total_cmp);
     let mut hits = 0usize;
-    for r in reference {
-        let mut best: Option<(usize, f64)> = None;
-        for (j, e) in estimated.iter().enumerate() {
-            let d = (e - r).abs();
-            if !used[j] && d <= tolerance_s && best.is_none_or(|(_, b)| d < b) {
-                best = Some((j, d));
-            }
+    let mut j = 0usize;
+    for &r in &reference {
+        while j < estimated.len() && estimated[j] < r - tolerance_s {
+            j += 1;
         }
-        if let Some((j, _)) = best {
-            used[j] = true;
+        if j < estimated.len() && (estimated[j] - r).abs() <= tolerance_s {
             hits += 1;
+            j += 1;
         }
     }
     let p = hits as f64 / estimated.len() as f64;
