@@ -167,7 +167,11 @@ pub fn pairs(
         };
         let found = ANNOTATION_EXTENSIONS
             .iter()
-            .map(|e| annotation_dir.join(stem).with_extension(e))
+            .map(|e| {
+                let mut name = stem.to_os_string();
+                name.push(format!(".{e}"));
+                annotation_dir.join(name)
+            })
             .find(|p| p.is_file());
         if let Some(ann) = found {
             out.push((audio, ann));
@@ -258,7 +262,7 @@ mod tests {
         std::fs::create_dir_all(&audio_dir).unwrap();
         std::fs::create_dir_all(&ann_dir).unwrap();
         let (audio, truth) = click_track(120.0, 20.0, 22_050, 0.25);
-        let wav = audio_dir.join("clicks.wav");
+        let wav = audio_dir.join("clicks.00001.wav");
         let spec = hound::WavSpec {
             channels: 1,
             sample_rate: audio.sample_rate,
@@ -272,7 +276,8 @@ mod tests {
         }
         w.finalize().unwrap();
         let text: String = truth.iter().map(|t| format!("{t}\n")).collect();
-        std::fs::write(ann_dir.join("clicks.beats"), text).unwrap();
+        // A stem with a dot in it (GTZAN's `blues.00001`) keeps it.
+        std::fs::write(ann_dir.join("clicks.00001.beats"), text).unwrap();
         let pairs = pairs(&audio_dir, &ann_dir).unwrap();
         assert_eq!(pairs.len(), 1);
         let s = score_file(&pairs[0].0, &pairs[0].1, Tracker::Offline).unwrap();

@@ -4,12 +4,67 @@
 //! runs the real output loop for a while, fed at 30 fps by a producer thread the way
 //! replay feeds it, and reads the loop's own tick-timing histograms.
 
-use super::testing::FakeBus;
 use super::{OutputConfig, OutputError, OutputLoop, OutputRig, TimedTargets};
-use crate::bus::ServoBus;
+use crate::bus::{BusError, FoundServo, ServoBus, ServoHealth};
 use crate::clock::{Clock, SystemClock};
 use std::sync::Arc;
 use std::time::Duration;
+
+/// Servos that are exactly where they were last told to be, instantly: the bus the
+/// jitter run uses when none is given, so the figure is the loop's own timing.
+struct IdealBus {
+    pos: Vec<f32>,
+    health: Vec<ServoHealth>,
+}
+
+impl IdealBus {
+    fn new(start_deg: &[f32]) -> Self {
+        let healthy = ServoHealth {
+            responding: true,
+            ..ServoHealth::default()
+        };
+        Self {
+            pos: start_deg.to_vec(),
+            health: vec![healthy; start_deg.len()],
+        }
+    }
+}
+
+impl ServoBus for IdealBus {
+    fn write_positions_deg(&mut self, targets_deg: &[f32]) -> Result<(), BusError> {
+        for (p, t) in self.pos.iter_mut().zip(targets_deg) {
+            *p = *t;
+        }
+        Ok(())
+    }
+
+    fn read_positions_deg(&mut self, out: &mut [f32]) -> Result<(), BusError> {
+        for (o, p) in out.iter_mut().zip(&self.pos) {
+            *o = *p;
+        }
+        Ok(())
+    }
+
+    fn set_torque(&mut self, _on: bool) -> Result<(), BusError> {
+        Ok(())
+    }
+
+    fn scan(&mut self) -> Result<Vec<FoundServo>, BusError> {
+        Ok(Vec::new())
+    }
+
+    fn health(&self) -> &[ServoHealth] {
+        &self.health
+    }
+
+    fn reconnect(&mut self) -> Result<(), BusError> {
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        "ideal servos (jitter run)".into()
+    }
+}
 
 /// Period error and wake lateness of one jitter run, seconds.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,11 +102,7 @@ pub fn measure(
     let n = rig.names.len();
     let bus = match bus {
         Some(b) => b,
-        None => {
-            let (b, h) = FakeBus::new(&rig.rest_deg, clock.clone());
-            h.state().record = false;
-            Box::new(b)
-        }
+        None => Box::new(IdealBus::new(&rig.rest_deg)),
     };
     let rest = rig.rest_deg.clone();
     let handle = OutputLoop::spawn(bus, rig, clock.clone(), cfg)?;

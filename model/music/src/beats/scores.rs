@@ -31,7 +31,7 @@ pub struct BeatScores {
     pub acc1: bool,
     /// Whether the tempo, or 2×, 3×, ½× or ⅓× of it, is within 4 %.
     pub acc2: bool,
-    /// The estimated tempo: 60 / the median interval of the estimated beats.
+    /// The estimated tempo: 60 / the median interval of the (trimmed) estimated beats.
     pub tempo_bpm: f64,
     /// The annotated tempo, by the same rule.
     pub reference_tempo_bpm: f64,
@@ -47,12 +47,12 @@ pub fn trim(beats: &[f64]) -> Vec<f64> {
 }
 
 /// Every score of `estimated` against `reference` (seconds, increasing), both trimmed
-/// first as `mir_eval.beat.evaluate` does. Tempi come from the untrimmed beats.
+/// first as `mir_eval.beat.evaluate` does; tempi too come from the trimmed beats.
 pub fn score(reference: &[f64], estimated: &[f64]) -> BeatScores {
     let (r, e) = (trim(reference), trim(estimated));
     let (cmlt, amlt) = continuity(&r, &e);
-    let tempo_bpm = tempo_from_beats(estimated);
-    let reference_tempo_bpm = tempo_from_beats(reference);
+    let tempo_bpm = tempo_from_beats(&e);
+    let reference_tempo_bpm = tempo_from_beats(&r);
     let (acc1, acc2) = tempo_accuracy(tempo_bpm, reference_tempo_bpm);
     BeatScores {
         // mir_eval scores nothing against nothing as 0.

@@ -298,10 +298,12 @@ pub fn f_measure(reference: &[f64], estimated: &[f64], tolerance_s: f64) -> f64 
     let mut hits = 0usize;
     let mut j = 0usize;
     for &r in &reference {
+        // In reach: `r - tol <= e <= r + tol`, both bounds computed as mir_eval does
+        // (`searchsorted` on `ref ± window`), so boundary cases round the same way.
         while j < estimated.len() && estimated[j] < r - tolerance_s {
             j += 1;
         }
-        if j < estimated.len() && (estimated[j] - r).abs() <= tolerance_s {
+        if j < estimated.len() && estimated[j] <= r + tolerance_s {
             hits += 1;
             j += 1;
         }
