@@ -40,11 +40,11 @@ pub enum PipelineError {
         path: PathBuf,
         /// Why.
         #[source]
-        source: DanceError,
+        source: Box<DanceError>,
     },
     /// The embedded default model did not load (a build problem).
     #[error("the embedded edge model")]
-    Embedded(#[source] DanceError),
+    Embedded(#[source] Box<DanceError>),
     /// The model was trained on features of another width.
     #[error("model expects {found}-wide music features; mathdance computes {FEATURE_DIM}")]
     FeatureWidth {
@@ -61,10 +61,14 @@ pub enum PipelineError {
     },
     /// The networks failed.
     #[error("generating the dance")]
-    Generate(#[source] DanceError),
+    Generate(#[source] Box<DanceError>),
     /// The warped motion was not a valid clip.
     #[error("beat-locking the dance")]
     Lock(#[source] MotionError),
+}
+
+fn generate_failed(e: DanceError) -> PipelineError {
+    PipelineError::Generate(Box::new(e))
 }
 
 /// The model in `dir`, or the embedded default when `None`: the one place a model is
@@ -73,9 +77,11 @@ pub fn load_model(dir: Option<&Path>) -> Result<DanceModel, PipelineError> {
     let model = match dir {
         Some(d) => DanceModel::load(d).map_err(|source| PipelineError::Load {
             path: d.to_path_buf(),
-            source,
+            source: Box::new(source),
         })?,
-        None => crate::weights::edge_dance_model().map_err(PipelineError::Embedded)?,
+        None => {
+            crate::weights::edge_dance_model().map_err(|e| PipelineError::Embedded(Box::new(e)))?
+        }
     };
     if model.feature_dim() != FEATURE_DIM {
         return Err(PipelineError::FeatureWidth {
@@ -108,7 +114,7 @@ pub fn beat_locked_dance(
     let music = features_for(features, dim, frames + LOCK_MARGIN_FRAMES);
     let motion = model
         .generate(&music, frames + LOCK_MARGIN_FRAMES, opts)
-        .map_err(PipelineError::Generate)?;
+        .map_err(generate_failed)?;
     warp_onto(&motion, beats_s, frames, warp)
 }
 
@@ -121,7 +127,7 @@ pub fn raw_dance(
 ) -> Result<Motion, PipelineError> {
     model
         .generate(features, frames, opts)
-        .map_err(PipelineError::Generate)
+        .map_err(generate_failed)
 }
 
 /// `features` (row-major, `dim` values a frame) cut or extended to `frames` frames, the
@@ -183,7 +189,7 @@ impl<'m> TrackStream<'m> {
             FEATURE_DIM,
             (frames + margin).next_multiple_of(FRAMES_PER_TOKEN),
         );
-        let stream = model.stream(opts).map_err(PipelineError::Generate)?;
+        let stream = model.stream(opts).map_err(generate_failed)?;
         let lock = beat_lock.map(|(w, beats)| (KnownBeats::new(beats), w));
         Ok(Self {
             stream,
@@ -208,11 +214,11 @@ impl<'m> TrackStream<'m> {
             let motion = self
                 .stream
                 .push(&self.features[start..end])
-                .map_err(PipelineError::Generate)?;
+                .map_err(generate_failed)?;
             return Ok(Some(self.out.push(&motion, false)));
         }
         self.done = true;
-        let motion = self.stream.flush().map_err(PipelineError::Generate)?;
+        let motion = self.stream.flush().map_err(generate_failed)?;
         Ok(Some(self.out.push(&motion, true)))
     }
 }

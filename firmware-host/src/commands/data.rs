@@ -1,4 +1,5 @@
-//! `mathdance data …`: dataset tools. `data synth` writes the procedural corpus.
+//! `mathdance data …`: dataset tools. `data synth` writes the procedural corpus;
+//! `data import` turns folders of real motion capture (BVH) into a corpus.
 
 use anyhow::Context;
 use clap::{Args as ClapArgs, Subcommand};
@@ -17,6 +18,31 @@ pub struct Args {
 enum DataCommand {
     /// Write a procedural music + dance corpus (FineDance layout) to train on.
     Synth(SynthArgs),
+    /// Import folders of BVH motion capture into a corpus (motion/*.npy, splits.json,
+    /// corpus.json with each clip's provenance); some trials of every subject are held out.
+    Import(ImportArgs),
+}
+
+/// `data import` options.
+#[derive(ClapArgs, Debug)]
+struct ImportArgs {
+    /// A folder of .bvh files (searched recursively; a file's folder is its subject).
+    /// Repeat for several folders.
+    #[arg(long = "from", value_name = "DIR", required = true)]
+    from: Vec<PathBuf>,
+    /// The corpus folder to create (must not exist).
+    #[arg(long, value_name = "CORPUS")]
+    out: PathBuf,
+    /// Frame rate to use instead of the files' headers (for mislabelled files).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Where the files come from, kept in corpus.json.
+    #[arg(long, default_value = "unspecified")]
+    source: String,
+    /// The files' licence, kept in corpus.json and with every clip (required: data of
+    /// unknown licence must not train shipped weights).
+    #[arg(long)]
+    licence: String,
 }
 
 /// `data synth` options.
@@ -46,7 +72,32 @@ struct SynthArgs {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         DataCommand::Synth(a) => synth(a),
+        DataCommand::Import(a) => import(a),
     }
+}
+
+fn import(a: ImportArgs) -> anyhow::Result<()> {
+    use corpus::dataset::Split;
+    let started = Instant::now();
+    let opts = corpus::import::ImportOptions {
+        source: a.source,
+        licence: a.licence,
+        fps_override: a.fps,
+    };
+    let report = corpus::import::import_bvh_folders(&a.from, &a.out, &opts)?;
+    let subjects: std::collections::BTreeSet<&str> =
+        report.clips.iter().map(|c| c.subject.as_str()).collect();
+    eprintln!(
+        "imported {} clips of {} subjects into {} in {:.1} s: train {:.2} min, val {:.2} min, test {:.2} min",
+        report.clips.len(),
+        subjects.len(),
+        a.out.display(),
+        started.elapsed().as_secs_f64(),
+        report.minutes(Split::Train),
+        report.minutes(Split::Val),
+        report.minutes(Split::Test),
+    );
+    Ok(())
 }
 
 fn synth(a: SynthArgs) -> anyhow::Result<()> {

@@ -6,11 +6,14 @@
 //!   clip's ground truth (tempo, beats, bars, sections). Seeded: same seed, same bytes.
 //! - [`dataset`]: the FineDance layout (which the corpus also writes) or any folder of
 //!   motion files; a deterministic train/val/test split by clip name; normalisation.
+//! - [`import`]: real motion capture (BVH folders) into the corpus layout, split by
+//!   trial with every subject held out in part, provenance kept.
 //! - [`random_smooth_motion`]: smooth random motion for tests and benchmarks.
 //!
 //! It never prints and never exits: failures are typed errors.
 
 pub mod dataset;
+pub mod import;
 mod random;
 pub mod synth;
 

@@ -205,8 +205,12 @@ pub struct Weights<'a> {
     vb: VarBuilder<'a>,
     /// Quantized linear weights by name, not yet taken by a layer (shared by every
     /// prefix of one build).
-    quantized: Option<Rc<RefCell<HashMap<String, Arc<QTensor>>>>>,
+    quantized: Option<QuantizedStore>,
 }
+
+/// Quantized weights by name, shared by every prefix of one build; a layer takes (removes)
+/// its own, so what is left afterwards is what no layer used.
+type QuantizedStore = Rc<RefCell<HashMap<String, Arc<QTensor>>>>;
 
 impl<'a> Weights<'a> {
     /// f32 weights only (training, f32 inference).

@@ -27,15 +27,20 @@ pub enum NamingScheme {
     /// The CMU/Daz/Poser style: `hip`, `abdomen`, `chest`, `neck`, `head`, `lCollar`,
     /// `lShldr`, `lForeArm`, `lHand`, `lThigh`/`lButtock`, `lShin`, `lFoot`.
     CmuDaz,
+    /// Reallusion Character Creator / iClone (`CC_Base_Hip`, `CC_Base_Pelvis`,
+    /// `CC_Base_Waist`, `CC_Base_Spine01`, `CC_Base_L_Thigh`, `CC_Base_L_Calf`,
+    /// `CC_Base_L_Upperarm`, …), as in iClone's exports of the CMU database.
+    ReallusionCc,
 }
 
 impl NamingScheme {
     /// All schemes, in tie-break order.
-    pub const ALL: [NamingScheme; 4] = [
+    pub const ALL: [NamingScheme; 5] = [
         NamingScheme::Smpl,
         NamingScheme::Mixamo,
         NamingScheme::CmuConversion,
         NamingScheme::CmuDaz,
+        NamingScheme::ReallusionCc,
     ];
 
     /// A short name for reports.
@@ -45,6 +50,7 @@ impl NamingScheme {
             NamingScheme::Mixamo => "mixamo",
             NamingScheme::CmuConversion => "cmu-conversion",
             NamingScheme::CmuDaz => "cmu-daz",
+            NamingScheme::ReallusionCc => "reallusion-cc",
         }
     }
 
@@ -155,6 +161,32 @@ impl NamingScheme {
                 RightWrist => &["rhand"],
                 LeftHand => &["lmid1", "lindex1"],
                 RightHand => &["rmid1", "rindex1"],
+            },
+            NamingScheme::ReallusionCc => match joint {
+                Pelvis => &["ccbasepelvis", "ccbasehip"],
+                LeftHip => &["ccbaselthigh"],
+                RightHip => &["ccbaserthigh"],
+                Spine1 => &["ccbasewaist"],
+                LeftKnee => &["ccbaselcalf"],
+                RightKnee => &["ccbasercalf"],
+                Spine2 => &["ccbasespine01"],
+                LeftAnkle => &["ccbaselfoot"],
+                RightAnkle => &["ccbaserfoot"],
+                Spine3 => &["ccbasespine02"],
+                LeftFoot => &["ccbaseltoebase"],
+                RightFoot => &["ccbasertoebase"],
+                Neck => &["ccbasenecktwist01"],
+                LeftCollar => &["ccbaselclavicle"],
+                RightCollar => &["ccbaserclavicle"],
+                Head => &["ccbasehead"],
+                LeftShoulder => &["ccbaselupperarm"],
+                RightShoulder => &["ccbaserupperarm"],
+                LeftElbow => &["ccbaselforearm"],
+                RightElbow => &["ccbaserforearm"],
+                LeftWrist => &["ccbaselhand"],
+                RightWrist => &["ccbaserhand"],
+                LeftHand => &["ccbaselmid1", "ccbaselindex1"],
+                RightHand => &["ccbasermid1", "ccbaserindex1"],
             },
         }
     }

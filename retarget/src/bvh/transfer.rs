@@ -390,7 +390,7 @@ pub fn import_bvh(
         return Err(MotionError::invalid(
             origin,
             format!(
-                "no joint name is recognised as an SMPL, Mixamo or CMU joint (joints: {})",
+                "no joint name is recognised as an SMPL, Mixamo, CMU or Reallusion CC joint (joints: {})",
                 names.iter().take(8).cloned().collect::<Vec<_>>().join(", ")
             ),
         ));

@@ -14,7 +14,7 @@ pub enum DataError {
         source: std::io::Error,
     },
     /// A motion file is corrupt or has the wrong shape (the inner error names it).
-    #[error("{0}")]
+    #[error(transparent)]
     Motion(#[from] retarget::error::MotionError),
     /// A genre label file is malformed.
     #[error("{}: {message}", path.display())]

@@ -244,6 +244,33 @@ fn read_labels(
     Ok(labels)
 }
 
+/// The explicit split of an imported corpus (`splits.json`: clip → "train" | "val" |
+/// "test"), empty when the folder has none.
+fn read_splits(root: &Path) -> Result<BTreeMap<String, Split>, DataError> {
+    let path = root.join("splits.json");
+    if !path.is_file() {
+        return Ok(BTreeMap::new());
+    }
+    let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+    let raw: BTreeMap<String, String> =
+        serde_json::from_str(&text).map_err(|e| DataError::Labels {
+            path: path.clone(),
+            message: format!("not a JSON object of clip → split: {e}"),
+        })?;
+    raw.into_iter()
+        .map(|(clip, s)| {
+            let split = Split::ALL
+                .into_iter()
+                .find(|x| x.name() == s)
+                .ok_or_else(|| DataError::Labels {
+                    path: path.clone(),
+                    message: format!("clip {clip}: split `{s}` is not train, val or test"),
+                })?;
+            Ok((clip, split))
+        })
+        .collect()
+}
+
 impl Dataset {
     /// Open a dataset folder (see the module docs for the layouts understood).
     pub fn open(dir: &Path, opts: &DatasetOptions) -> Result<Dataset, DataError> {
@@ -305,20 +332,36 @@ impl Dataset {
                 dir: dir.to_path_buf(),
             });
         }
-        Ok(Self::from_clips(dir, layout, clips, skipped))
+        let explicit = read_splits(dir)?;
+        Ok(Self::split_clips(dir, layout, clips, skipped, &explicit))
     }
 
     /// A dataset from clips already in memory (split by name, sorted).
     pub fn from_clips(
         root: &Path,
         layout: Layout,
+        clips: Vec<Clip>,
+        skipped: Vec<SkippedFile>,
+    ) -> Dataset {
+        Self::split_clips(root, layout, clips, skipped, &BTreeMap::new())
+    }
+
+    /// Clips sorted into splits: `explicit`'s where it names the clip, else by name.
+    fn split_clips(
+        root: &Path,
+        layout: Layout,
         mut clips: Vec<Clip>,
         skipped: Vec<SkippedFile>,
+        explicit: &BTreeMap<String, Split>,
     ) -> Dataset {
         clips.sort_by(|a, b| a.name.cmp(&b.name));
         let mut splits: [Vec<Clip>; 3] = [Vec::new(), Vec::new(), Vec::new()];
         for c in clips {
-            let i = match Split::of(&c.name) {
+            let split = explicit
+                .get(&c.name)
+                .copied()
+                .unwrap_or_else(|| Split::of(&c.name));
+            let i = match split {
                 Split::Train => 0,
                 Split::Val => 1,
                 Split::Test => 2,

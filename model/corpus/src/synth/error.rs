@@ -22,7 +22,7 @@ pub enum SynthError {
         source: hound::Error,
     },
     /// Writing a motion file failed (the error names the file).
-    #[error("{0}")]
+    #[error(transparent)]
     Motion(#[from] retarget::error::MotionError),
     /// A JSON file could not be encoded.
     #[error("{path}: encoding JSON")]
