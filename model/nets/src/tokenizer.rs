@@ -897,28 +897,72 @@ impl Tokenizer {
 
     /// Encode then decode, trimmed to the input's length, with the codes used.
     ///
-    /// The motion is first moved horizontally so its first frame's root is over the
-    /// origin (where the training clips dance) and moved back after decoding: where a
-    /// dancer stands on the floor is not part of the dance.
+    /// The motion is first put in its [`Placement`]'s canonical frame (its first frame's
+    /// root over the origin, facing +Z, where the training clips dance) and put back
+    /// after decoding: where a dancer stands and which way it faces is not part of the
+    /// dance, so a clip moved or turned on the floor gets the same codes.
     pub fn reconstruct_with_codes(&self, motion: &Motion) -> Result<(Motion, Vec<u16>, Vec<u16>)> {
         let t = motion.num_frames();
         if t == 0 {
             return Ok((motion.clone(), Vec::new(), Vec::new()));
         }
-        let (dx, dz) = (motion.frame(0)[0], motion.frame(0)[2]);
-        let shift = |data: &mut [f32], sign: f32| {
-            for f in data.chunks_exact_mut(FRAME_DIMS) {
-                f[0] += sign * dx;
-                f[2] += sign * dz;
-            }
-        };
-        let mut centred = motion.data().to_vec();
-        shift(&mut centred, -1.0);
-        let (u, l) = self.encode(&Motion::new(motion.fps(), centred)?)?;
+        let place = Placement::of(motion.frame(0));
+        let mut canonical = motion.data().to_vec();
+        place.to_canonical(&mut canonical);
+        let (u, l) = self.encode(&Motion::new(motion.fps(), canonical)?)?;
         let out = self.decode(&u, &l)?.slice(0, t);
         let mut data = out.data().to_vec();
-        shift(&mut data, 1.0);
+        place.restore(&mut data);
         Ok((Motion::new(out.fps(), data)?, u, l))
+    }
+}
+
+/// Where a clip stands on the floor and which way it faces, from one frame: the root's
+/// horizontal position and the pelvis's heading (its forward +Z axis turned about the
+/// vertical). Moving a clip into the canonical frame (that frame's root over the origin,
+/// facing +Z) and back is exact up to float rounding.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// Root x, metres.
+    pub x_m: f32,
+    /// Root z, metres.
+    pub z_m: f32,
+    /// Heading about +Y, radians (0 facing +Z).
+    pub heading_rad: f32,
+}
+
+impl Placement {
+    /// The placement of `frame` (147 values).
+    pub fn of(frame: &[f32]) -> Self {
+        let forward = mat3_from_6d(&frame[3..9]) * glam::Vec3::Z;
+        let heading_rad = if forward.x.abs() + forward.z.abs() > 1e-6 {
+            forward.x.atan2(forward.z)
+        } else {
+            0.0 // facing straight up or down: no heading to undo
+        };
+        Self {
+            x_m: frame[0],
+            z_m: frame[2],
+            heading_rad,
+        }
+    }
+
+    /// Moves frames (`n × 147`) so this placement becomes the canonical one.
+    pub fn to_canonical(&self, frames: &mut [f32]) {
+        for f in frames.chunks_exact_mut(FRAME_DIMS) {
+            f[0] -= self.x_m;
+            f[2] -= self.z_m;
+        }
+        crate::augment::rotate_about_vertical(frames, -self.heading_rad);
+    }
+
+    /// Undoes [`Self::to_canonical`].
+    pub fn restore(&self, frames: &mut [f32]) {
+        crate::augment::rotate_about_vertical(frames, self.heading_rad);
+        for f in frames.chunks_exact_mut(FRAME_DIMS) {
+            f[0] += self.x_m;
+            f[2] += self.z_m;
+        }
     }
 }
 

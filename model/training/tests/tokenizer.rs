@@ -484,3 +484,41 @@ fn fused_gelu_matches_candles_gelu_and_its_gradient() {
     );
     assert!(diff(a, b) < 1e-4, "gradient differs by {}", diff(a, b));
 }
+
+#[test]
+fn a_clip_moved_and_turned_on_the_floor_reconstructs_with_the_same_error() {
+    use nets::augment::rotate_about_vertical;
+    use nets::tokenizer::Placement;
+    let dir = tempfile::tempdir().unwrap();
+    let tok = saved_random_tokenizer(dir.path(), &tiny_config(QuantizerKind::Fsq));
+    let clip = random_smooth_motion(21, 96).unwrap();
+    let mut data = clip.data().to_vec();
+    rotate_about_vertical(&mut data, std::f32::consts::FRAC_PI_2);
+    for f in data.chunks_exact_mut(FRAME_DIMS) {
+        f[0] += 5.0;
+        f[2] -= 3.0;
+    }
+    let moved = Motion::new(clip.fps(), data).unwrap();
+    let (rec_a, ua, la) = tok.reconstruct_with_codes(&clip).unwrap();
+    let (rec_b, ub, lb) = tok.reconstruct_with_codes(&moved).unwrap();
+    assert_eq!((ua, la), (ub, lb), "the same dance gets the same codes");
+    let (ea, eb) = (motion_errors(&clip, &rec_a), motion_errors(&moved, &rec_b));
+    assert!(
+        (ea.mpjpe_mm - eb.mpjpe_mm).abs() <= 1.0,
+        "{} vs {} mm",
+        ea.mpjpe_mm,
+        eb.mpjpe_mm
+    );
+    // The placement of a turned clip is undone exactly (up to rounding).
+    let p = Placement::of(moved.frame(0));
+    assert!((p.x_m - (clip.frame(0)[2] + 5.0)).abs() < 1e-4, "{p:?}");
+    let mut back = moved.data().to_vec();
+    p.to_canonical(&mut back);
+    p.restore(&mut back);
+    let worst = back
+        .iter()
+        .zip(moved.data())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-4, "{worst}");
+}
