@@ -309,10 +309,12 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
 /// for training, validation and test clips as the held-out set.
 #[derive(clap::Args, Debug)]
 pub struct MotionSource {
-    /// A dataset folder: FineDance layout, `mathdance data synth` output, or any folder of
-    /// .npy / .npz / .bvh clips.
+    /// A dataset folder: FineDance layout, `mathdance data synth` or `data import`
+    /// output, or any folder of .npy / .npz / .bvh clips. Repeat to train on several
+    /// together; a folder given k times has its training clips k times (oversampling),
+    /// its held-out clips once.
     #[arg(long, conflicts_with_all = ["motion", "synthetic_minutes"])]
-    pub data: Option<PathBuf>,
+    pub data: Vec<PathBuf>,
     /// A single motion file (any length; it is windowed and padded as needed).
     #[arg(long, conflicts_with = "synthetic_minutes")]
     pub motion: Option<PathBuf>,
@@ -354,23 +356,30 @@ impl MotionSource {
         if let Some(file) = &self.motion {
             let m = retarget::motion_io::load_motion(file)?;
             split.held_out.push(m);
-        } else if let Some(dir) = &self.data {
+        } else if !self.data.is_empty() {
             let opts = DatasetOptions {
                 skip_bad: self.skip_bad,
             };
-            let data = Dataset::open(dir, &opts).context("cannot open the dataset")?;
-            for skipped in data.skipped() {
-                tracing::warn!("skipped {}: {}", skipped.path.display(), skipped.reason);
+            let mut seen: Vec<&PathBuf> = Vec::new();
+            for dir in &self.data {
+                let data = Dataset::open(dir, &opts)
+                    .with_context(|| format!("cannot open the dataset {}", dir.display()))?;
+                for skipped in data.skipped() {
+                    tracing::warn!("skipped {}: {}", skipped.path.display(), skipped.reason);
+                }
+                let motions = |split: DataSplit| {
+                    data.clips(split)
+                        .iter()
+                        .map(|c| c.motion.clone())
+                        .collect::<Vec<_>>()
+                };
+                split.train.extend(motions(DataSplit::Train));
+                if !seen.contains(&dir) {
+                    split.held_out.extend(motions(DataSplit::Val));
+                    split.held_out.extend(motions(DataSplit::Test));
+                    seen.push(dir);
+                }
             }
-            let motions = |split: DataSplit| {
-                data.clips(split)
-                    .iter()
-                    .map(|c| c.motion.clone())
-                    .collect::<Vec<_>>()
-            };
-            split.train = motions(DataSplit::Train);
-            split.held_out = motions(DataSplit::Val);
-            split.held_out.extend(motions(DataSplit::Test));
         } else if let Some(minutes) = self.synthetic_minutes {
             if !(minutes > 0.0 && minutes.is_finite()) {
                 bail!("--synthetic-minutes must be positive");
