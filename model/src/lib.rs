@@ -6,6 +6,8 @@
 //! - [`pipeline`]: music → tokens → motion → beat lock, offline ([`pipeline::beat_locked_dance`])
 //!   and streaming ([`pipeline::TrackStream`]), and [`pipeline::load_model`], the one place a
 //!   model is chosen (a folder, or the embedded default).
+//! - [`live`]: the same pipeline on music heard now ([`live::LiveDance`]): online beats,
+//!   a nominal delay of whole beats, frames just in time.
 //! - [`beatlock`]: the time warp that lands the dance's accents on the beats, and the
 //!   silence behaviour of the live dance.
 //!
@@ -13,6 +15,7 @@
 //! and devices are the `driver` crate's. It never prints and never exits.
 
 pub mod beatlock;
+pub mod live;
 pub mod pipeline;
 pub mod track;
 pub mod weights;

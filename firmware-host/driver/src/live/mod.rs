@@ -2,21 +2,16 @@
 //!
 //! ```text
 //!  input (cpal callback → SPSC ring, or a file paced in real time)
-//!    └─▶ model thread: FeatureExtractor (+ online beat tracker) ─8 frames─▶ DanceStream
-//!          ─motion─▶ BeatWarp (accents onto predicted beats, nominal delay k beats)
-//!          ─▶ IdleBlend (silence → idle sway → rest) ─frames─▶ MotionWorker queue
+//!    └─▶ model thread: model::live::LiveDance (features + online beats → tokens →
+//!          motion → BeatWarp → IdleBlend) ─frames─▶ MotionWorker queue
 //!  show::run (Feeder, output loop on the AudioClock) ─▶ bus
 //! ```
 //!
-//! The generator needs a token's music before it can dance it, so motion for audio time
-//! `t` exists only some 0.6 s after `t`. The beat warp therefore plays the motion a whole
-//! number of beats late (the nominal delay, re-chosen as the tempo changes) and pins its
-//! accents to the beats the tracker predicts, so what the audience sees lands on the
-//! beats they hear. Each output frame is produced as soon as the motion it needs exists,
-//! and at the latest `lead_s` before it is due; a frame whose motion is late holds the
-//! last one (counted). The model thread is the only thread that computes; it never waits
-//! on the output loop except through the bounded queue's backpressure (which a live
-//! input never fills: frames are produced just in time).
+//! The pipeline itself is [`model::live::LiveDance`]; this module owns the thread around
+//! it: reading the input, telling the [`AudioClock`] what is being heard, the shared
+//! counters for the status line and the report. The model thread is the only thread that
+//! computes; it never waits on the output loop except through the bounded queue's
+//! backpressure (which a live input never fills: frames are produced just in time).
 
 mod clock;
 
@@ -25,69 +20,14 @@ pub use clock::AudioClock;
 use crate::audio::AudioSource;
 use crate::output::TimingHistogram;
 use crate::show::{Emitter, JobError};
-use model::beatlock::{
-    BeatGrid, BeatWarp, IdleBlend, IdleConfig, IdleState, WarpConfig, WarpStats,
-};
-use music::features::{FeatureExtractor, FeatureFrame, FEATURE_DIM};
+use model::beatlock::{IdleState, WarpStats};
+use model::live::{LiveConfig, LiveDance, LiveError};
 use nets::dance::{DanceModel, GenerateOptions};
-use nets::tokenizer::FRAMES_PER_TOKEN;
 use retarget::error::one_line;
-use retarget::motion::Pose;
-use retarget::{FPS, FRAME_DIMS};
+use retarget::FRAME_DIMS;
 use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
-
-/// Input RMS below this is silence (−50 dB full scale).
-pub const SILENCE_RMS: f32 = 0.003_16;
-/// Onset-tracker confidence under which its beats are not used.
-pub const MIN_BEAT_CONFIDENCE: f32 = 0.1;
-
-/// How the live pipeline is tuned.
-#[derive(Debug, Clone, Copy)]
-pub struct LiveConfig {
-    /// Produce each frame at the latest this long before it is due (covers the rig's
-    /// actuator latency, which the output loop commands ahead by, plus queueing).
-    pub lead_s: f64,
-    /// The time warp.
-    pub warp: WarpConfig,
-    /// Silence behaviour.
-    pub idle: IdleConfig,
-    /// Stop after this much audio, seconds.
-    pub max_s: Option<f64>,
-}
-
-impl LiveConfig {
-    /// Defaults for a rig whose servos lag their commands by `actuator_latency_s`.
-    pub fn for_latency(actuator_latency_s: f64) -> Self {
-        Self {
-            lead_s: actuator_latency_s.max(0.0) + 0.1,
-            warp: WarpConfig::default(),
-            idle: IdleConfig::default(),
-            max_s: None,
-        }
-    }
-
-    /// The nominal motion delay for a beat period (`None`: no tempo yet): the smallest
-    /// whole number of beats covering the pipeline's worst case (a token's music, the
-    /// decoder's one-token lookahead, the accent detector, the anchor search window and
-    /// the lead).
-    pub fn delay_s(&self, period_s: Option<f64>) -> f64 {
-        let fps = self.warp.fps;
-        let pipeline_s = (2 * FRAMES_PER_TOKEN) as f64 / fps
-            + (2.0 * self.warp.sigma_frames + 2.0) / fps
-            + self.lead_s
-            + 0.1;
-        match period_s {
-            Some(p) if p > 0.1 && p < 3.0 => {
-                let need = pipeline_s + (1.0 + self.warp.search_beats) * p;
-                (need / p).ceil() * p
-            }
-            // No tempo yet: as for 120 BPM.
-            _ => pipeline_s + (1.0 + self.warp.search_beats) * 0.5,
-        }
-    }
-}
 
 /// Live figures shared with the status line (lock-free).
 #[derive(Debug, Default)]
@@ -133,44 +73,6 @@ impl Default for LiveReport {
             delay_s: 0.0,
             beats: 0,
         }
-    }
-}
-
-/// The tracker's latest view as a beat grid.
-#[derive(Debug, Clone, Copy, Default)]
-struct TrackerGrid {
-    next_beat_s: f64,
-    period_s: f64,
-    confident: bool,
-}
-
-impl TrackerGrid {
-    fn update(&mut self, f: &FeatureFrame) {
-        let b = f.beat;
-        self.confident =
-            b.confidence >= MIN_BEAT_CONFIDENCE && b.tempo_bpm > 0.0 && b.next_beat_s.is_finite();
-        let period_s = 60.0 / f64::from(b.tempo_bpm);
-        // Tempos outside 30..=300 BPM are not beats a rig can dance to.
-        self.confident &= (0.2..=2.0).contains(&period_s);
-        if self.confident {
-            self.period_s = period_s;
-            self.next_beat_s = b.next_beat_s;
-        }
-    }
-
-    fn period(&self) -> Option<f64> {
-        self.confident.then_some(self.period_s)
-    }
-}
-
-impl BeatGrid for TrackerGrid {
-    fn next_beat_after(&self, t_s: f64) -> Option<(f64, f64)> {
-        if !self.confident || self.period_s <= 0.0 {
-            return None;
-        }
-        let p = self.period_s;
-        let k = ((t_s - self.next_beat_s) / p).floor() + 1.0;
-        Some((self.next_beat_s + k * p, p))
     }
 }
 
@@ -235,29 +137,14 @@ fn run_pipeline(
     em: &mut Emitter,
 ) -> Result<(), JobError> {
     let model = load_model().map_err(JobError)?;
-    if model.feature_dim() != FEATURE_DIM {
-        return Err(JobError(format!(
-            "the model expects {}-wide music features; live mode computes {FEATURE_DIM}",
-            model.feature_dim()
-        )));
-    }
     let rate = source.sample_rate();
-    let mut extractor = FeatureExtractor::new(rate)
-        .map_err(|e| JobError(format!("{}: {}", source.describe(), one_line(&e))))?;
-    let mut stream = model
-        .stream(options)
-        .map_err(|e| JobError(format!("generator: {}", one_line(&e))))?;
-    let fps = f64::from(FPS);
-    let mut grid = TrackerGrid::default();
-    let mut warp = BeatWarp::new(cfg.warp, cfg.delay_s(None));
-    let mut idle = IdleBlend::new(cfg.idle);
-    let mut frame = Pose::rest().to_frame();
-    let mut chunk: Vec<f32> = Vec::with_capacity(FRAMES_PER_TOKEN * FEATURE_DIM);
+    let mut dance = LiveDance::new(&model, rate, options, *cfg).map_err(|e| match e {
+        LiveError::Features(_) => JobError(format!("{}: {}", source.describe(), one_line(&e))),
+        e => JobError(one_line(&e)),
+    })?;
     let mut samples: Vec<f32> = Vec::new();
-    let mut feats: Vec<FeatureFrame> = Vec::new();
     let mut out: Vec<f32> = Vec::new();
     let mut read_total: u64 = 0;
-    let mut next_out: usize = 0;
     let mut ended = false;
     while !ended {
         samples.clear();
@@ -279,88 +166,42 @@ fn run_pipeline(
         if let Some(c) = clock {
             c.report(now_s);
         }
-        if n > 0 {
-            let rms = (samples.iter().map(|x| x * x).sum::<f32>() / n as f32).sqrt();
-            idle.observe(audio_s, rms < SILENCE_RMS);
-        }
-        if n == 0 || cfg.max_s.is_some_and(|m| audio_s >= m) {
-            ended = true;
-            feats.clear();
-            extractor
-                .finish(&mut feats)
-                .map_err(|e| JobError(format!("features: {}", one_line(&e))))?;
-        } else {
-            feats.clear();
-            extractor
-                .push_into(&samples, &mut feats)
-                .map_err(|e| JobError(format!("features: {}", one_line(&e))))?;
-        }
-        for f in &feats {
-            grid.update(f);
-            if f.beat.is_beat && f.beat.last_beat_s.is_finite() {
-                rep.beats += 1;
-            }
-            chunk.extend_from_slice(&f.values);
-            if chunk.len() == FRAMES_PER_TOKEN * FEATURE_DIM {
-                let motion = stream
-                    .push(&chunk)
-                    .map_err(|e| JobError(format!("generator: {}", one_line(&e))))?;
-                chunk.clear();
-                warp.push_motion(&motion);
-                counters.tokens.fetch_add(1, Ordering::Relaxed);
-                rep.latency.record(arrived.elapsed().as_secs_f64());
-            }
-        }
-        if ended {
-            let tail = stream
-                .flush()
-                .map_err(|e| JobError(format!("generator: {}", one_line(&e))))?;
-            warp.push_motion(&tail);
-        }
-        let delay = cfg.delay_s(grid.period());
-        warp.set_delay_s(delay);
-        rep.delay_s = delay;
-        counters.tempo_centi_bpm.store(
-            grid.period().map_or(0, |p| (6000.0 / p).round() as u64),
+        ended = n == 0 || cfg.max_s.is_some_and(|m| audio_s >= m);
+        let late_before = dance.warp_stats().late_frames;
+        let latency = &mut rep.latency;
+        dance
+            .push(
+                &samples,
+                audio_s,
+                now_s,
+                ended,
+                &mut || {
+                    counters.tokens.fetch_add(1, Ordering::Relaxed);
+                    latency.record(arrived.elapsed().as_secs_f64());
+                },
+                &mut out,
+            )
+            .map_err(|e| JobError(one_line(&e)))?;
+        counters.late_frames.fetch_add(
+            dance.warp_stats().late_frames - late_before,
             Ordering::Relaxed,
         );
-        // Frames up to the deadline are due; later ones go out as soon as they can.
-        // After the input ends, the motion still owed (the nominal delay) is played out.
-        let last = if ended {
-            ((audio_s + delay) * fps).floor() as usize
-        } else {
-            ((now_s + cfg.lead_s) * fps).floor() as usize
-        };
-        out.clear();
-        while next_out <= last || !ended && next_out <= last + FRAMES_PER_TOKEN {
-            let force = next_out <= last;
-            let before = warp.stats().late_frames;
-            match warp.sample(next_out, &grid, force, &mut frame) {
-                Ok(_) => {}
-                Err(_) => break,
-            }
-            if warp.stats().late_frames > before {
-                counters.late_frames.fetch_add(1, Ordering::Relaxed);
-            }
-            let t = next_out as f64 / fps;
-            let mut f = frame;
-            idle.apply(t, &mut f);
-            out.extend_from_slice(&f[..FRAME_DIMS]);
-            next_out += 1;
-            if ended && next_out > last {
-                break;
-            }
-        }
+        rep.delay_s = dance.delay_s();
+        counters.tempo_centi_bpm.store(
+            dance.tempo_bpm().map_or(0, |t| (t * 100.0).round() as u64),
+            Ordering::Relaxed,
+        );
         counters.idle_state.store(
-            match idle.state() {
+            match dance.idle_state() {
                 IdleState::Dancing => 0,
                 IdleState::Idle => 1,
                 IdleState::Resting => 2,
             },
             Ordering::Relaxed,
         );
-        rep.frames = next_out;
-        rep.warp = warp.stats();
+        rep.frames = dance.frames();
+        rep.warp = dance.warp_stats();
+        rep.beats = dance.beats();
         if !out.is_empty() {
             em.emit(std::mem::take(&mut out))?;
             out = Vec::with_capacity(16 * FRAME_DIMS);

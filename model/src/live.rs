@@ -1,0 +1,288 @@
+//! The live dance: music heard now → features and beats → tokens → motion → beat lock →
+//! silence handling → 30 fps frames, each produced as soon as its motion exists and at
+//! the latest `lead_s` before it is due.
+//!
+//! The generator dances a token only once it has heard that token's music, so motion for
+//! audio time `t` exists only some 0.6 s after `t`. The warp therefore plays the motion a
+//! whole number of beats late (the nominal delay, [`LiveConfig::delay_s`], re-chosen as
+//! the tempo changes) and pins its accents to the beats the online tracker predicts. A
+//! frame whose motion is late holds the last one (counted). The driver owns the audio
+//! device, the clocks and the threads; this type owns everything computed from the
+//! samples it is given.
+
+use crate::beatlock::{
+    BeatGrid, BeatWarp, IdleBlend, IdleConfig, IdleState, WarpConfig, WarpStats,
+};
+use music::features::{FeatureError, FeatureExtractor, FeatureFrame, FEATURE_DIM};
+use nets::dance::{DanceError, DanceModel, DanceStream, GenerateOptions};
+use nets::tokenizer::FRAMES_PER_TOKEN;
+use retarget::motion::Pose;
+use retarget::{FPS, FRAME_DIMS};
+
+/// Input RMS below this is silence (−50 dB full scale).
+pub const SILENCE_RMS: f32 = 0.003_16;
+/// Onset-tracker confidence under which its beats are not used.
+pub const MIN_BEAT_CONFIDENCE: f32 = 0.1;
+
+/// How the live pipeline is tuned.
+#[derive(Debug, Clone, Copy)]
+pub struct LiveConfig {
+    /// Produce each frame at the latest this long before it is due (covers the rig's
+    /// actuator latency, which the output loop commands ahead by, plus queueing).
+    pub lead_s: f64,
+    /// The time warp.
+    pub warp: WarpConfig,
+    /// Silence behaviour.
+    pub idle: IdleConfig,
+    /// Stop after this much audio, seconds.
+    pub max_s: Option<f64>,
+}
+
+impl LiveConfig {
+    /// Defaults for a rig whose servos lag their commands by `actuator_latency_s`.
+    pub fn for_latency(actuator_latency_s: f64) -> Self {
+        Self {
+            lead_s: actuator_latency_s.max(0.0) + 0.1,
+            warp: WarpConfig::default(),
+            idle: IdleConfig::default(),
+            max_s: None,
+        }
+    }
+
+    /// The nominal motion delay for a beat period (`None`: no tempo yet): the smallest
+    /// whole number of beats covering the pipeline's worst case (a token's music, the
+    /// decoder's one-token lookahead, the accent detector, the anchor search window and
+    /// the lead).
+    pub fn delay_s(&self, period_s: Option<f64>) -> f64 {
+        let fps = self.warp.fps;
+        let pipeline_s = (2 * FRAMES_PER_TOKEN) as f64 / fps
+            + (2.0 * self.warp.sigma_frames + 2.0) / fps
+            + self.lead_s
+            + 0.1;
+        match period_s {
+            Some(p) if p > 0.1 && p < 3.0 => {
+                let need = pipeline_s + (1.0 + self.warp.search_beats) * p;
+                (need / p).ceil() * p
+            }
+            // No tempo yet: as for 120 BPM.
+            _ => pipeline_s + (1.0 + self.warp.search_beats) * 0.5,
+        }
+    }
+}
+
+/// Why the live dance stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The model was trained on features of another width.
+    #[error("the model expects {found}-wide music features; live mode computes {FEATURE_DIM}")]
+    FeatureWidth {
+        /// The model's width.
+        found: usize,
+    },
+    /// The features could not be computed (e.g. an unsupported sample rate).
+    #[error("features")]
+    Features(#[source] FeatureError),
+    /// The networks failed.
+    #[error("generator")]
+    Generator(#[source] Box<DanceError>),
+}
+
+/// The tracker's latest view as a beat grid.
+#[derive(Debug, Clone, Copy, Default)]
+struct TrackerGrid {
+    next_beat_s: f64,
+    period_s: f64,
+    confident: bool,
+}
+
+impl TrackerGrid {
+    fn update(&mut self, f: &FeatureFrame) {
+        let b = f.beat;
+        self.confident =
+            b.confidence >= MIN_BEAT_CONFIDENCE && b.tempo_bpm > 0.0 && b.next_beat_s.is_finite();
+        let period_s = 60.0 / f64::from(b.tempo_bpm);
+        // Tempos outside 30..=300 BPM are not beats a rig can dance to.
+        self.confident &= (0.2..=2.0).contains(&period_s);
+        if self.confident {
+            self.period_s = period_s;
+            self.next_beat_s = b.next_beat_s;
+        }
+    }
+
+    fn period(&self) -> Option<f64> {
+        self.confident.then_some(self.period_s)
+    }
+}
+
+impl BeatGrid for TrackerGrid {
+    fn next_beat_after(&self, t_s: f64) -> Option<(f64, f64)> {
+        if !self.confident || self.period_s <= 0.0 {
+            return None;
+        }
+        let p = self.period_s;
+        let k = ((t_s - self.next_beat_s) / p).floor() + 1.0;
+        Some((self.next_beat_s + k * p, p))
+    }
+}
+
+/// The live dance of one input (see the module docs).
+pub struct LiveDance<'m> {
+    cfg: LiveConfig,
+    extractor: FeatureExtractor,
+    stream: DanceStream<'m>,
+    grid: TrackerGrid,
+    warp: BeatWarp,
+    idle: IdleBlend,
+    frame: [f32; FRAME_DIMS],
+    chunk: Vec<f32>,
+    feats: Vec<FeatureFrame>,
+    next_out: usize,
+    beats: u64,
+    delay_s: f64,
+}
+
+impl<'m> LiveDance<'m> {
+    /// A live dance of `model` to an input at `sample_rate` Hz.
+    pub fn new(
+        model: &'m DanceModel,
+        sample_rate: u32,
+        options: &GenerateOptions,
+        cfg: LiveConfig,
+    ) -> Result<Self, LiveError> {
+        if model.feature_dim() != FEATURE_DIM {
+            return Err(LiveError::FeatureWidth {
+                found: model.feature_dim(),
+            });
+        }
+        let extractor = FeatureExtractor::new(sample_rate).map_err(LiveError::Features)?;
+        let stream = model
+            .stream(options)
+            .map_err(|e| LiveError::Generator(Box::new(e)))?;
+        Ok(Self {
+            cfg,
+            extractor,
+            stream,
+            grid: TrackerGrid::default(),
+            warp: BeatWarp::new(cfg.warp, cfg.delay_s(None)),
+            idle: IdleBlend::new(cfg.idle),
+            frame: Pose::rest().to_frame(),
+            chunk: Vec::with_capacity(FRAMES_PER_TOKEN * FEATURE_DIM),
+            feats: Vec::new(),
+            next_out: 0,
+            beats: 0,
+            delay_s: cfg.delay_s(None),
+        })
+    }
+
+    /// Takes the samples just read — `audio_s` is the audio read so far, `now_s` what is
+    /// being heard now (≥ `audio_s` when this thread falls behind) — and appends the
+    /// frames now due or ready to `out`. `on_token` is called as each token's motion
+    /// joins the warp (for latency figures); `ended` plays out the motion still owed.
+    pub fn push(
+        &mut self,
+        samples: &[f32],
+        audio_s: f64,
+        now_s: f64,
+        ended: bool,
+        on_token: &mut dyn FnMut(),
+        out: &mut Vec<f32>,
+    ) -> Result<(), LiveError> {
+        if !samples.is_empty() {
+            let rms = (samples.iter().map(|x| x * x).sum::<f32>() / samples.len() as f32).sqrt();
+            self.idle.observe(audio_s, rms < SILENCE_RMS);
+        }
+        self.feats.clear();
+        if ended {
+            self.extractor
+                .finish(&mut self.feats)
+                .map_err(LiveError::Features)?;
+        } else {
+            self.extractor
+                .push_into(samples, &mut self.feats)
+                .map_err(LiveError::Features)?;
+        }
+        for f in &self.feats {
+            self.grid.update(f);
+            if f.beat.is_beat && f.beat.last_beat_s.is_finite() {
+                self.beats += 1;
+            }
+            self.chunk.extend_from_slice(&f.values);
+            if self.chunk.len() == FRAMES_PER_TOKEN * FEATURE_DIM {
+                let motion = self
+                    .stream
+                    .push(&self.chunk)
+                    .map_err(|e| LiveError::Generator(Box::new(e)))?;
+                self.chunk.clear();
+                self.warp.push_motion(&motion);
+                on_token();
+            }
+        }
+        if ended {
+            let tail = self
+                .stream
+                .flush()
+                .map_err(|e| LiveError::Generator(Box::new(e)))?;
+            self.warp.push_motion(&tail);
+        }
+        let fps = f64::from(FPS);
+        let delay = self.cfg.delay_s(self.grid.period());
+        self.warp.set_delay_s(delay);
+        self.delay_s = delay;
+        // Frames up to the deadline are due; later ones go out as soon as they can.
+        // After the input ends, the motion still owed (the nominal delay) is played out.
+        let last = if ended {
+            ((audio_s + delay) * fps).floor() as usize
+        } else {
+            ((now_s + self.cfg.lead_s) * fps).floor() as usize
+        };
+        while self.next_out <= last || !ended && self.next_out <= last + FRAMES_PER_TOKEN {
+            let force = self.next_out <= last;
+            if self
+                .warp
+                .sample(self.next_out, &self.grid, force, &mut self.frame)
+                .is_err()
+            {
+                break;
+            }
+            let t = self.next_out as f64 / fps;
+            let mut f = self.frame;
+            self.idle.apply(t, &mut f);
+            out.extend_from_slice(&f[..FRAME_DIMS]);
+            self.next_out += 1;
+            if ended && self.next_out > last {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// The tempo being danced, beats a minute (`None` before one is confident).
+    pub fn tempo_bpm(&self) -> Option<f64> {
+        self.grid.period().map(|p| 60.0 / p)
+    }
+
+    /// The nominal delay now, seconds.
+    pub fn delay_s(&self) -> f64 {
+        self.delay_s
+    }
+
+    /// Dancing, idling or resting.
+    pub fn idle_state(&self) -> IdleState {
+        self.idle.state()
+    }
+
+    /// The warp's counters (late frames among them).
+    pub fn warp_stats(&self) -> WarpStats {
+        self.warp.stats()
+    }
+
+    /// Frames produced so far.
+    pub fn frames(&self) -> usize {
+        self.next_out
+    }
+
+    /// Beats the tracker flagged so far.
+    pub fn beats(&self) -> u64 {
+        self.beats
+    }
+}
