@@ -62,12 +62,13 @@ pub enum GenTrainError {
     #[error(transparent)]
     Tokenizer(#[from] TokenizerError),
     /// A clip's music could not be decoded or analysed.
-    #[error("{}: cannot extract music features: {message}", path.display())]
+    #[error("{}: cannot extract music features", path.display())]
     Features {
         /// The music file.
         path: PathBuf,
-        /// The cause.
-        message: String,
+        /// Why.
+        #[source]
+        source: music::features::FeatureError,
     },
     /// A tensor operation failed.
     #[error("tensor operation failed")]
@@ -198,12 +199,12 @@ pub fn clip_features(clip: &Clip, cache: Option<&Path>) -> Result<Option<Vec<f32
             tracing::warn!("ignoring corrupt feature cache {}", path.display());
         }
     }
-    let ferr = |message: String| GenTrainError::Features {
+    let ferr = |source: music::features::FeatureError| GenTrainError::Features {
         path: music.clone(),
-        message,
+        source,
     };
-    let audio = music::audio::decode_file(music).map_err(|e| ferr(e.to_string()))?;
-    let frames = music::features::extract(&audio).map_err(|e| ferr(e.to_string()))?;
+    let audio = music::audio::decode_file(music).map_err(|e| ferr(e.into()))?;
+    let frames = music::features::extract(&audio).map_err(ferr)?;
     let flat: Vec<f32> = frames.iter().flatten().copied().collect();
     if let Some(dir) = cache {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
