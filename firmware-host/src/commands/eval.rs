@@ -13,6 +13,7 @@ use evaluation::retrieval::{FeatureCache, RetrievalEvaluator};
 use evaluation::tokenizer::evaluate;
 use model::pipeline::load_model;
 use nets::tokenizer::Tokenizer;
+use retarget::Motion;
 use training::retrieval::evaluate_pairs;
 
 use super::train::MotionSource;
@@ -118,6 +119,11 @@ pub struct GeneratorArgs {
     /// Print {"gt": {…}, "random": {…}, "model": {…}, "locked": {…}} instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also judge the dances against real motion capture: a corpus (e.g. from `data
+    /// import`) whose held-out clips are cut into 2 s windows; FID_k / FID_g of the model's
+    /// and the locked dances against them, beside the real-vs-real floor.
+    #[arg(long, value_name = "CORPUS")]
+    pub real_motion: Option<PathBuf>,
 }
 
 /// Options of `eval tokenizer`.
@@ -268,6 +274,44 @@ fn run_retrieval(a: RetrievalArgs) -> Result<()> {
     Ok(())
 }
 
+/// FID_k / FID_g of the model's and the locked dances against `dir`'s held-out clips.
+#[derive(Debug, serde::Serialize)]
+struct RealMotionScores {
+    real_windows: usize,
+    floor: evaluation::realism::Realism,
+    model: evaluation::realism::Realism,
+    locked: evaluation::realism::Realism,
+}
+
+fn real_motion_scores(
+    dir: &Path,
+    eval: &evaluation::generator::GeneratorEval,
+) -> Result<RealMotionScores> {
+    use evaluation::realism::{against, floor, window_features};
+    let ds = Dataset::open(dir, &DatasetOptions::default())
+        .with_context(|| format!("--real-motion {}", dir.display()))?;
+    let real: Vec<Motion> = ds
+        .clips(Split::Val)
+        .iter()
+        .chain(ds.clips(Split::Test))
+        .map(|c| c.motion.clone())
+        .collect();
+    if real.len() < 4 {
+        bail!(
+            "--real-motion {}: {} held-out clips; at least 4 are needed for a floor",
+            dir.display(),
+            real.len()
+        );
+    }
+    let feats = window_features(&real)?;
+    Ok(RealMotionScores {
+        real_windows: feats.len(),
+        floor: floor(&real)?,
+        model: against(&feats, &eval.raw)?,
+        locked: against(&feats, &eval.locked)?,
+    })
+}
+
 fn format_table(rows: &[(&str, &MetricsRow)]) -> String {
     let mut out = format!("{:<8}", "");
     for c in COLUMNS {
@@ -310,7 +354,7 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
         }
     };
     let model = load_model(a.model.as_deref())?;
-    let table = generator_table(
+    let eval = generator_table(
         &model,
         &clips,
         &evaluator,
@@ -318,14 +362,33 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
         a.accent.warp_config()?,
         a.random_seed,
     )?;
+    let table = &eval.table;
+    let realism = match &a.real_motion {
+        Some(dir) => Some(real_motion_scores(dir, &eval)?),
+        None => None,
+    };
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&table)?);
+        match &realism {
+            // Without --real-motion the document is exactly the table, as before.
+            None => println!("{}", serde_json::to_string_pretty(&table)?),
+            Some(r) => {
+                let mut doc = serde_json::to_value(table)?;
+                doc["realism"] = serde_json::to_value(r)?;
+                println!("{}", serde_json::to_string_pretty(&doc)?);
+            }
+        }
     } else {
         let ordered: Vec<(&str, &MetricsRow)> = ROWS
             .iter()
             .filter_map(|n| table.get(*n).map(|r| (*n, r)))
             .collect();
         print!("{}", format_table(&ordered));
+        if let Some(r) = &realism {
+            println!(
+                "against real motion capture ({} windows): FID_k model {:.2}, locked {:.2}, real vs real {:.2}; FID_g model {:.2}, locked {:.2}, real vs real {:.2}",
+                r.real_windows, r.model.fid_k, r.locked.fid_k, r.floor.fid_k, r.model.fid_g, r.locked.fid_g, r.floor.fid_g
+            );
+        }
     }
     eprintln!(
         "{} clips × {} frames in {:.0} s",

@@ -111,6 +111,17 @@ pub fn model_dances(
     Ok((raw, locked))
 }
 
+/// The table of [`generator_table`] and the model's dances it scored.
+#[derive(Debug, Clone)]
+pub struct GeneratorEval {
+    /// Rows [`ROWS`].
+    pub table: BTreeMap<String, MetricsRow>,
+    /// The network's own dances (row `model`), one per clip.
+    pub raw: Vec<Motion>,
+    /// The beat-locked dances (row `locked`).
+    pub locked: Vec<Motion>,
+}
+
 /// The table for `model` on `clips`: rows [`ROWS`], random dances from `random_seed`.
 pub fn generator_table(
     model: &DanceModel,
@@ -119,7 +130,7 @@ pub fn generator_table(
     opts: &GenerateOptions,
     warp: WarpConfig,
     random_seed: u64,
-) -> Result<BTreeMap<String, MetricsRow>, GeneratorEvalError> {
+) -> Result<GeneratorEval, GeneratorEvalError> {
     let gt: Vec<Motion> = clips.iter().map(|c| c.motion.clone()).collect();
     let random = random_dances(clips, random_seed)?;
     let (generated, locked) = model_dances(model, clips, opts, warp)?;
@@ -129,5 +140,10 @@ pub fn generator_table(
         (ROWS[2], &generated),
         (ROWS[3], &locked),
     ];
-    Ok(metrics_table(clips, &rows, Some(evaluator))?)
+    let table = metrics_table(clips, &rows, Some(evaluator))?;
+    Ok(GeneratorEval {
+        table,
+        raw: generated,
+        locked,
+    })
 }
