@@ -56,11 +56,15 @@ pub struct Realism {
 
 /// The real set's floor: its alternate clips against each other.
 pub fn floor(real_clips: &[Motion]) -> Result<Realism, MetricsError> {
-    let (a, b): (Vec<(usize, &Motion)>, Vec<(usize, &Motion)>) =
-        real_clips.iter().enumerate().partition(|(i, _)| i % 2 == 0);
-    let strip =
-        |v: Vec<(usize, &Motion)>| v.into_iter().map(|(_, m)| m.clone()).collect::<Vec<_>>();
-    let (a, b) = (window_features(&strip(a))?, window_features(&strip(b))?);
+    let half = |parity: usize| -> Vec<Motion> {
+        real_clips
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 2 == parity)
+            .map(|(_, m)| m.clone())
+            .collect()
+    };
+    let (a, b) = (window_features(&half(0))?, window_features(&half(1))?);
     let s = classic_scores(&a, &b)?;
     Ok(Realism {
         fid_k: s.fid_k,
