@@ -194,6 +194,14 @@ impl<'m> TrackStream<'m> {
         })
     }
 
+    /// Changes the beat pulse of the lock for the frames returned from now on (see
+    /// [`BeatWarp::set_pulse`]); nothing without a beat lock.
+    pub fn set_pulse(&mut self, pulse: f64, sharpness: u32) {
+        if let Some((warp, _)) = &mut self.out.warp {
+            warp.set_pulse(pulse, sharpness);
+        }
+    }
+
     /// The frames (row-major, [`FRAME_DIMS`] values each) that one more token of music
     /// makes final, possibly none; `None` once every frame has been returned.
     pub fn next_chunk(&mut self) -> Result<Option<Vec<f32>>, PipelineError> {

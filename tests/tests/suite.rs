@@ -7,3 +7,4 @@ mod live;
 mod quick_start;
 mod real_mocap;
 mod replay;
+mod show_control;

@@ -107,6 +107,7 @@ pub fn phase_name(p: LoopPhase) -> &'static str {
         LoopPhase::SoftStop => "soft stop",
         LoopPhase::Reconnecting => "reconnecting",
         LoopPhase::Done => "done",
+        LoopPhase::Paused => "paused",
     }
 }
 

@@ -6,6 +6,7 @@ mod bus_pty;
 mod bus_pwm;
 mod bus_sim;
 mod output_common;
+mod output_control;
 mod output_limits;
 mod output_loop;
 mod output_simbus;

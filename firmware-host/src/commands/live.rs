@@ -1,8 +1,9 @@
 //! `mathdance live`: dance to music heard now, from a microphone or a file paced in real
 //! time, locked to the beat (see `driver::live` and ARCHITECTURE.md, "Beat lock").
 
+use super::control_arg::{summary_json, ControlArgs};
 use super::model_arg::{
-    file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
+    end_reason, file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
 };
 use anyhow::{bail, Context as _};
 use driver::audio::{AudioSource, CpalInput, FileSource};
@@ -66,6 +67,8 @@ pub struct Args {
     /// Folder for the outputs (default: out/live-<UTC time>/).
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub control: ControlArgs,
 }
 
 /// Seconds of audio the input ring buffer holds.
@@ -98,6 +101,9 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let genre = args.dance.genre.as_deref().map(parse_genre).transpose()?;
     let options = args.dance.sampling.options(genre)?;
     let stop = driver::signals::stop_flag()?;
+    // The surfaces start before anything moves (an e-stop is heard from here on).
+    let control = args.control.start()?;
+    control.handle.set_accent(args.accent.accent()?);
 
     // The clock: simulated with --fast, else the audio clock the job drives.
     let sim_clock = args.fast.then(SimClock::new);
@@ -137,6 +143,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         clock: audio_clock.clone(),
         counters: counters.clone(),
         report: report.clone(),
+        control: Some(control.handle.clone()),
     };
     let mut worker = MotionWorker::spawn("mathdance-live", AHEAD_CHUNKS, move |em| job.run(em))?;
     // The model loads and the input starts before the bus is touched.
@@ -157,6 +164,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let output = OutputConfig {
         rate_hz: args.rate,
         stop_flag: Some(stop),
+        control: Some(control.handle.clone()),
         log_path: Some(log_path.clone()),
         ..OutputConfig::default()
     };
@@ -169,11 +177,14 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             output,
             worker,
             keep_every: if args.no_preview { 0 } else { PREVIEW_STRIDE },
+            beats_s: Vec::new(),
         },
         &mut |p| bar.set_message(status_message(p, &counters)),
     )
     .context("the show could not start")?;
     bar.finish_and_clear();
+    let handle = control.handle.clone();
+    let osc_counts = control.finish();
     eprint!("{}", outcome.report);
     let live = report.lock().map(|r| r.clone()).unwrap_or_default();
 
@@ -199,6 +210,9 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "audio_s": live.audio_s,
         "frames": live.frames,
         "end": format!("{:?}", outcome.end),
+        "end_reason": end_reason(&outcome),
+        "estop_latency_ms": r.estop_latency_s.map(|s| s * 1e3),
+        "control": summary_json(&handle, osc_counts),
         "loop_end": r.end.to_string(),
         "latency_ms": { "p50": ms(0.5), "p99": ms(0.99), "max": live.latency.max_s() * 1e3,
                         "tokens": live.latency.count() },

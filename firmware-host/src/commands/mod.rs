@@ -3,6 +3,7 @@
 pub mod beats;
 pub mod bench;
 pub mod bus;
+mod control_arg;
 pub mod data;
 pub mod devices;
 pub mod eval;

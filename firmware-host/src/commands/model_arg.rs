@@ -215,6 +215,26 @@ pub fn show_result(outcome: &ShowOutcome, failed: &str) -> anyhow::Result<()> {
             ),
         )
         .into()),
+        ShowEnd::EStopped => Err(Exit::new(
+            EXIT_FAULT,
+            format!(
+                "EMERGENCY STOP: torque {}",
+                if r.torque_off {
+                    "off"
+                } else {
+                    "state unknown (the torque-off write failed)"
+                }
+            ),
+        )
+        .into()),
+        // The operator ended the show from the control surface: a normal ending.
+        ShowEnd::Stopped => {
+            eprintln!(
+                "stopped from the control surface: the rig eased to rest, torque {}",
+                if r.torque_off { "off" } else { "state unknown" }
+            );
+            Ok(())
+        }
         ShowEnd::GenerationFailed => Err(Exit::new(
             EXIT_FAULT,
             format!(
@@ -227,6 +247,20 @@ pub fn show_result(outcome: &ShowOutcome, failed: &str) -> anyhow::Result<()> {
             ),
         )
         .into()),
+    }
+}
+
+/// The end reason `summary.json` records: `finished`, `estop`, `stopped` (from the
+/// control surface), `interrupted` (a signal), `fault` (the loop ended by itself) or
+/// `generation_failed`.
+pub fn end_reason(outcome: &ShowOutcome) -> &'static str {
+    match outcome.end {
+        ShowEnd::Finished if matches!(outcome.report.end, EndReason::StreamEnded) => "finished",
+        ShowEnd::Finished | ShowEnd::LoopEnded => "fault",
+        ShowEnd::EStopped => "estop",
+        ShowEnd::Stopped => "stopped",
+        ShowEnd::Interrupted => "interrupted",
+        ShowEnd::GenerationFailed => "generation_failed",
     }
 }
 
@@ -264,17 +298,16 @@ pub struct AccentArgs {
 }
 
 impl AccentArgs {
+    /// The accent asked for.
+    pub fn accent(&self) -> anyhow::Result<driver::output::Accent> {
+        let k = self.accent;
+        driver::output::Accent::new(f64::from(k)).map_err(|_| {
+            anyhow::anyhow!("--accent {k}: must be 0 (no pulse) to 4 (the crispest hit)")
+        })
+    }
+
     /// The beat warp's settings for this accent.
-    pub fn warp_config(self) -> anyhow::Result<model::beatlock::WarpConfig> {
-        let mut cfg = model::beatlock::WarpConfig::default();
-        match self.accent {
-            0 => cfg.pulse = 0.0,
-            k @ 1..=4 => {
-                cfg.pulse = 1.0;
-                cfg.sharpness = k;
-            }
-            k => bail!("--accent {k}: must be 0 (no pulse) to 4 (the crispest hit)"),
-        }
-        Ok(cfg)
+    pub fn warp_config(&self) -> anyhow::Result<model::beatlock::WarpConfig> {
+        Ok(self.accent()?.apply(model::beatlock::WarpConfig::default()))
     }
 }

@@ -8,8 +8,9 @@
 //! (`--no-audio`, or no output device), or simulated time (`--fast`). Whatever ends the
 //! show — the track's end, Ctrl-C, an error — the rig eases to rest and torque goes off.
 
+use super::control_arg::{summary_json, ControlArgs};
 use super::model_arg::{
-    file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
+    end_reason, file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
 };
 use anyhow::{bail, Context as _};
 use driver::audio::Playback;
@@ -85,12 +86,19 @@ pub struct Args {
     /// Folder for the outputs (default: out/replay-<UTC time>/).
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub control: ControlArgs,
 }
 
 /// Frames buffered before the rig starts (the generator's head start).
 const PREFETCH_FRAMES: usize = 60;
 /// Chunks the generator may run ahead of the feeder (8-frame chunks: ≈ 34 s).
 const AHEAD_CHUNKS: usize = 128;
+/// With a control surface: a short head start, worker queue and output queue, so an
+/// accent or energy change is danced ≈ 2 s later, not half a minute.
+const CONTROLLED_PREFETCH_FRAMES: usize = 16;
+const CONTROLLED_AHEAD_CHUNKS: usize = 2;
+const CONTROLLED_QUEUE_FRAMES: usize = 30;
 
 /// Runs `replay`. `verbose` > 0 hides the status line (tracing logs use the terminal).
 pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
@@ -113,7 +121,11 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         Some(path) => Track::load(path, args.duration)?,
         None => Track::bundled(args.duration)?,
     };
-    let (job_name, worker) = motion_worker(&args, &track, genre)?;
+    // The surfaces start before anything moves (an e-stop is heard from here on).
+    let control = args.control.start()?;
+    control.handle.set_accent(args.accent.accent()?);
+    let controlled = args.control.any();
+    let (job_name, worker) = motion_worker(&args, &track, genre, &control.handle)?;
     let out_dir = out_dir_or_new(args.out_dir.as_deref(), "replay")?;
     let log_path = args
         .log
@@ -126,8 +138,13 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     });
     let stop = driver::signals::stop_flag()?;
     let mut worker = worker;
+    let prefetch = if controlled {
+        CONTROLLED_PREFETCH_FRAMES
+    } else {
+        PREFETCH_FRAMES
+    };
     worker
-        .prefetch(PREFETCH_FRAMES, Duration::from_secs(300))
+        .prefetch(prefetch, Duration::from_secs(300))
         .map_err(|e| anyhow::anyhow!("{job_name}: {e}"))?;
 
     // Clocks: simulated for --fast; otherwise the sim servos run on wall time and the
@@ -157,11 +174,18 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             }
         }
     };
+    let defaults = OutputConfig::default();
     let output = OutputConfig {
         rate_hz: args.rate,
         stop_flag: Some(stop),
+        control: Some(control.handle.clone()),
+        queue_frames: if controlled {
+            CONTROLLED_QUEUE_FRAMES
+        } else {
+            defaults.queue_frames
+        },
         log_path: Some(log_path.clone()),
-        ..OutputConfig::default()
+        ..defaults
     };
     let status = StatusLine::new(
         track.duration_s(),
@@ -182,11 +206,14 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             } else {
                 0
             },
+            beats_s: track.beats_s.clone(),
         },
         &mut |p| status.update(p),
     )
     .context("the show could not start")?;
     status.finish();
+    let handle = control.handle.clone();
+    let osc_counts = control.finish();
     drop(playback);
     eprint!("{}", outcome.report);
 
@@ -219,6 +246,9 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "motion": job_name,
         "fast": args.fast,
         "end": format!("{:?}", outcome.end),
+        "end_reason": end_reason(&outcome),
+        "estop_latency_ms": r.estop_latency_s.map(|s| s * 1e3),
+        "control": summary_json(&handle, osc_counts),
         "loop_end": r.end.to_string(),
         "frames_sent": outcome.frames_sent,
         "first_target_ms": outcome.first_target_after.map(|d| d.as_secs_f64() * 1e3),
@@ -251,8 +281,14 @@ fn motion_worker(
     args: &Args,
     track: &Track,
     genre: Option<u8>,
+    control: &driver::output::ShowControl,
 ) -> anyhow::Result<(String, MotionWorker)> {
     let frames = track.frames();
+    let ahead = if args.control.any() {
+        CONTROLLED_AHEAD_CHUNKS
+    } else {
+        AHEAD_CHUNKS
+    };
     let warp = args.accent.warp_config()?;
     match args.motion.as_deref() {
         Some("bundled") => {
@@ -260,7 +296,7 @@ fn motion_worker(
                 bail!("--motion bundled: only the bundled track has a reference dance (give no AUDIO)");
             };
             let data = m.data()[..m.num_frames().min(frames) * FRAME_DIMS].to_vec();
-            let w = MotionWorker::spawn("mathdance-motion", AHEAD_CHUNKS, clip_job(data, 8))?;
+            let w = MotionWorker::spawn("mathdance-motion", ahead, clip_job(data, 8))?;
             Ok(("the bundled reference dance".into(), w))
         }
         Some(path) => {
@@ -273,7 +309,7 @@ fn motion_worker(
                 bail!("{}: the motion has no frames", path.display());
             }
             let data = m.data()[..m.num_frames().min(frames) * FRAME_DIMS].to_vec();
-            let w = MotionWorker::spawn("mathdance-motion", AHEAD_CHUNKS, clip_job(data, 8))?;
+            let w = MotionWorker::spawn("mathdance-motion", ahead, clip_job(data, 8))?;
             Ok((path.display().to_string(), w))
         }
         None => {
@@ -287,8 +323,9 @@ fn motion_worker(
                 track.frames(),
                 args.dance.sampling.options(genre)?,
                 (!args.no_beat_lock).then(|| (warp, track.beats_s.clone())),
+                Some(control.clone()),
             );
-            let w = MotionWorker::spawn("mathdance-generator", AHEAD_CHUNKS, job)?;
+            let w = MotionWorker::spawn("mathdance-generator", ahead, job)?;
             Ok((name, w))
         }
     }

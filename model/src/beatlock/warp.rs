@@ -226,6 +226,19 @@ impl BeatWarp {
         }
     }
 
+    /// Changes the beat pulse (see [`WarpConfig::pulse`] and [`WarpConfig::sharpness`])
+    /// for the frames sampled from now on: an operator's accent change mid-show.
+    pub fn set_pulse(&mut self, pulse: f64, sharpness: u32) {
+        let pulse = if pulse.is_finite() {
+            pulse.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        self.cfg.pulse = pulse;
+        self.cfg.sharpness = sharpness.clamp(1, 4);
+        self.pulse = Pulse::new(self.cfg.pulse, self.cfg.sharpness);
+    }
+
     /// Appends generated motion (whole frames of FRAME_DIMS floats).
     pub fn push_motion(&mut self, frames: &[f32]) {
         for f in frames.chunks_exact(FRAME_DIMS) {

@@ -24,6 +24,7 @@ pub use clock::AudioClock;
 
 use crate::audio::AudioSource;
 use crate::output::TimingHistogram;
+use crate::output::{Accent, ShowControl};
 use crate::show::{Emitter, JobError};
 use model::beatlock::{
     BeatGrid, BeatWarp, IdleBlend, IdleConfig, IdleState, WarpConfig, WarpStats,
@@ -190,6 +191,9 @@ pub struct LiveJob {
     pub counters: Arc<LiveCounters>,
     /// Filled in when the job ends (however it ends).
     pub report: Arc<Mutex<LiveReport>>,
+    /// The show's control channel: the job applies its accent to the warp and publishes
+    /// the beats the tracker hears.
+    pub control: Option<ShowControl>,
 }
 
 impl LiveJob {
@@ -204,6 +208,7 @@ impl LiveJob {
             clock,
             counters,
             report,
+            control,
         } = self;
         let mut rep = LiveReport::default();
         let result = run_pipeline(
@@ -213,6 +218,7 @@ impl LiveJob {
             &config,
             clock.as_ref(),
             &counters,
+            control.as_ref(),
             &mut rep,
             em,
         );
@@ -231,6 +237,7 @@ fn run_pipeline(
     cfg: &LiveConfig,
     clock: Option<&AudioClock>,
     counters: &LiveCounters,
+    control: Option<&ShowControl>,
     rep: &mut LiveReport,
     em: &mut Emitter,
 ) -> Result<(), JobError> {
@@ -250,6 +257,7 @@ fn run_pipeline(
     let fps = f64::from(FPS);
     let mut grid = TrackerGrid::default();
     let mut warp = BeatWarp::new(cfg.warp, cfg.delay_s(None));
+    let mut accent: Option<Accent> = None;
     let mut idle = IdleBlend::new(cfg.idle);
     let mut frame = Pose::rest().to_frame();
     let mut chunk: Vec<f32> = Vec::with_capacity(FRAMES_PER_TOKEN * FEATURE_DIM);
@@ -299,6 +307,9 @@ fn run_pipeline(
             grid.update(f);
             if f.beat.is_beat && f.beat.last_beat_s.is_finite() {
                 rep.beats += 1;
+                if let Some(c) = control {
+                    c.publish_beats(rep.beats);
+                }
             }
             chunk.extend_from_slice(&f.values);
             if chunk.len() == FRAMES_PER_TOKEN * FEATURE_DIM {
@@ -319,6 +330,13 @@ fn run_pipeline(
         }
         let delay = cfg.delay_s(grid.period());
         warp.set_delay_s(delay);
+        if let Some(a) = control.map(ShowControl::accent) {
+            if accent != Some(a) {
+                accent = Some(a);
+                let (pulse, sharpness) = a.pulse();
+                warp.set_pulse(pulse, sharpness);
+            }
+        }
         rep.delay_s = delay;
         counters.tempo_centi_bpm.store(
             grid.period().map_or(0, |p| (6000.0 / p).round() as u64),
@@ -433,6 +451,7 @@ mod tests {
             clock: None,
             counters: counters.clone(),
             report: report.clone(),
+            control: None,
         };
         let mut worker = MotionWorker::spawn("test-live", 64, move |em| job.run(em)).unwrap();
         worker.prefetch(1, Duration::from_secs(60)).unwrap();
@@ -446,6 +465,7 @@ mod tests {
                 output: OutputConfig::default(),
                 worker,
                 keep_every: 0,
+                beats_s: Vec::new(),
             },
             &mut |_| {},
         )

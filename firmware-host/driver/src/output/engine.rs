@@ -5,6 +5,7 @@
 //! events — a servo fault, a bus error, a reconnect — log through `tracing` and may
 //! allocate; nothing on the path blocks on the producer or on the telemetry writer.
 
+use super::control::{ControlEnd, PublishedFault};
 use super::frames::{Sample, TimedTargets, Window};
 use super::guard::Guard;
 use super::report::{EndReason, FaultKind, FaultRecord, RunReport, ServoSummary, TickTiming};
@@ -36,6 +37,11 @@ const LATE_FRAME_S: f64 = 1.0 / 30.0;
 const ON_POSE_DEG: f32 = 0.01;
 /// Reads retried at start before giving up.
 const START_READ_TRIES: usize = 3;
+/// Torque-off writes tried on an e-stop before giving up.
+const ESTOP_TRIES: usize = 3;
+/// With a control channel the loop parks until this long before a tick, then lets the
+/// clock's own sleep land on it (so an e-stop can cut the wait short).
+const PARK_MARGIN_S: f64 = 0.001;
 
 /// What a tick decided.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -82,6 +88,8 @@ pub(crate) struct Engine {
     stream_closed: bool,
     stream_ended: bool,
     stalled: bool,
+    /// The e-stop came before the start: torque never went on.
+    estopped_at_start: bool,
     t_start_s: f64,
     tick_index: u64,
     consecutive_errors: u32,
@@ -133,7 +141,10 @@ impl Engine {
         // Goal = present pose before torque on, so enabling torque does not jump to a
         // stale goal left in the servo.
         bus.write_positions_deg(&cmd)?;
-        bus.set_torque(true)?;
+        // An e-stop that came before the start: torque stays off (the first tick ends
+        // the run).
+        let estopped = cfg.control.as_ref().is_some_and(|c| c.estop_requested());
+        bus.set_torque(!estopped)?;
         let telemetry = match &cfg.log_path {
             None => TelemetrySink::none(),
             Some(path) => {
@@ -171,6 +182,7 @@ impl Engine {
             telemetry_rows_dropped: 0,
             telemetry_error: None,
             timing: TickTiming::new(period_s),
+            estop_latency_s: None,
         };
         shared
             .phase
@@ -196,6 +208,7 @@ impl Engine {
             stream_closed: false,
             stream_ended: false,
             stalled: false,
+            estopped_at_start: estopped,
             t_start_s: now,
             tick_index: 0,
             consecutive_errors: 0,
@@ -228,12 +241,15 @@ impl Engine {
 
     /// Ticks until the run ends; returns its report.
     pub fn run(&mut self) -> RunReport {
+        if let Some(c) = &self.cfg.control {
+            c.attach_loop_thread();
+        }
         let t0 = self.clock.now_s();
         let mut slot: u64 = 0;
         let mut last_wake: Option<f64> = None;
         loop {
             let scheduled = t0 + slot as f64 * self.period_s;
-            self.clock.sleep_until(scheduled);
+            self.wait_until(scheduled);
             let now = self.clock.now_s();
             let late = now - scheduled;
             let timing = &mut self.report.timing;
@@ -257,13 +273,77 @@ impl Engine {
         self.report.clone()
     }
 
+    /// Sleeps until clock time `t_s`; with a control channel on a real clock, in
+    /// `park_timeout` slices that [`super::ShowControl::estop`]'s unpark cuts short.
+    fn wait_until(&self, t_s: f64) {
+        let control = match &self.cfg.control {
+            Some(c) if !self.clock.is_simulated() => c,
+            _ => return self.clock.sleep_until(t_s),
+        };
+        loop {
+            if control.estop_requested() {
+                return;
+            }
+            let left = t_s - self.clock.now_s();
+            if left <= PARK_MARGIN_S {
+                break;
+            }
+            std::thread::park_timeout(Duration::from_secs_f64(left - PARK_MARGIN_S));
+        }
+        self.clock.sleep_until(t_s);
+    }
+
     fn set_phase(&mut self, p: LoopPhase, now: f64) {
         if self.phase != p {
             tracing::debug!(from = ?self.phase, to = ?p, t_s = now, "output phase");
             self.phase = p;
             self.phase_since_s = now;
             self.shared.phase.store(p as u8, Ordering::Release);
+            if let Some(c) = &self.cfg.control {
+                c.publish_phase(p);
+            }
         }
+    }
+
+    fn estop_requested(&self) -> bool {
+        self.cfg
+            .control
+            .as_ref()
+            .is_some_and(|c| c.estop_requested())
+    }
+
+    fn paused(&self) -> bool {
+        self.cfg.control.as_ref().is_some_and(|c| c.paused())
+    }
+
+    /// The e-stop: torque off before anything else, then the run ends (no easing).
+    fn estop_now(&mut self, now: f64) -> Flow {
+        let mut off = false;
+        for attempt in 1..=ESTOP_TRIES {
+            match self.bus.set_torque(false) {
+                Ok(()) => {
+                    off = true;
+                    break;
+                }
+                Err(e) => tracing::error!(error = %e, attempt, "e-stop: torque off failed"),
+            }
+        }
+        // Measured only when the torque was on to be cut.
+        let latency = if self.estopped_at_start {
+            None
+        } else {
+            self.cfg.control.as_ref().and_then(|c| c.since_estop())
+        };
+        self.report.estop_latency_s = latency.map(|d| d.as_secs_f64());
+        self.report.torque_off = off;
+        tracing::warn!(
+            t_s = now,
+            torque_off = off,
+            latency_ms = latency.map(|d| d.as_secs_f64() * 1e3),
+            "EMERGENCY STOP"
+        );
+        self.stop_reason = Some(EndReason::EStop);
+        self.end_run(now, false)
     }
 
     fn begin_soft_stop(&mut self, reason: EndReason, now: f64) {
@@ -280,6 +360,11 @@ impl Engine {
         self.shared.stop.load(Ordering::Acquire)
             || self
                 .cfg
+                .control
+                .as_ref()
+                .is_some_and(|c| c.stop_requested() || c.estop_requested())
+            || self
+                .cfg
                 .stop_flag
                 .as_ref()
                 .is_some_and(|f| f.load(Ordering::Acquire))
@@ -290,6 +375,9 @@ impl Engine {
         self.report.ticks += 1;
         self.report.ended_s = now;
         self.tick_index += 1;
+        if self.estop_requested() {
+            return self.estop_now(now);
+        }
         if self.stop_requested() && self.stop_reason.is_none() {
             self.begin_soft_stop(EndReason::Stopped, now);
         }
@@ -327,6 +415,10 @@ impl Engine {
                     return self.end_run(now, true);
                 }
             }
+        }
+        // An e-stop that came during the write goes out before the read.
+        if self.estop_requested() {
+            return self.estop_now(now);
         }
 
         let read_now = self.phase == LoopPhase::SoftStop
@@ -488,6 +580,18 @@ impl Engine {
         if self.phase == LoopPhase::SoftStop {
             return Drive::Rest(soft);
         }
+        if self.paused() {
+            // The stream is read on (the window follows the music); the rig rests.
+            if self.phase != LoopPhase::Paused {
+                tracing::info!(t_s = now, "paused: easing to rest");
+                self.set_phase(LoopPhase::Paused, now);
+            }
+            return Drive::Rest(soft);
+        }
+        if self.phase == LoopPhase::Paused {
+            tracing::info!(t_s = now, "resumed: soft start");
+            self.set_phase(LoopPhase::SoftStart, now);
+        }
         let starved_s = match sample {
             Sample::Empty => now - self.t_start_s,
             Sample::Late { by_s } => by_s,
@@ -532,7 +636,9 @@ impl Engine {
                     Drive::Rest(soft)
                 }
             }
-            LoopPhase::SoftStop | LoopPhase::Reconnecting | LoopPhase::Done => Drive::Rest(soft),
+            LoopPhase::SoftStop | LoopPhase::Reconnecting | LoopPhase::Done | LoopPhase::Paused => {
+                Drive::Rest(soft)
+            }
         }
     }
 
@@ -601,6 +707,15 @@ impl Engine {
             }
             let name = self.rig.names[i].clone();
             tracing::warn!(servo = %name, t_s = now, "servo fault: {kind}");
+            if let Some(c) = &self.cfg.control {
+                c.publish_fault(
+                    i,
+                    match kind {
+                        FaultKind::HardwareError(e) => PublishedFault::HardwareError(e),
+                        FaultKind::Unresponsive(_) => PublishedFault::Unresponsive,
+                    },
+                );
+            }
             self.report.faults.push(FaultRecord {
                 t_s: now,
                 servo: i,
@@ -706,6 +821,17 @@ impl Engine {
         }
         self.report.ended_s = now;
         self.report.end = self.stop_reason.take().unwrap_or(EndReason::Stopped);
+        if let Some(c) = &self.cfg.control {
+            if matches!(self.report.end, EndReason::BusFault(_)) {
+                c.publish_bus_fault();
+            }
+            let end = match self.report.end {
+                EndReason::EStop => ControlEnd::EStop,
+                EndReason::Stopped if c.stop_requested() => ControlEnd::Stopped,
+                _ => ControlEnd::Other,
+            };
+            c.publish_end(end, self.report.torque_off);
+        }
         let health = self.bus.health();
         self.report.servos = (0..self.n)
             .map(|i| ServoSummary {

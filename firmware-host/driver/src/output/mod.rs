@@ -23,6 +23,7 @@
 //! computation. In that mode it waits (in real time, bounded) for the producer when the
 //! queue runs dry, so a slow producer does not look like a stalled one.
 
+pub mod control;
 mod engine;
 pub mod frames;
 pub mod guard;
@@ -33,6 +34,7 @@ mod telemetry;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 
+pub use control::{Accent, ControlEnd, ControlError, PublishedFault, ShowControl, Status};
 pub use frames::{TimedTargets, TooManyServos, MAX_SERVOS};
 pub use guard::ServoLimits;
 pub use report::{
@@ -117,6 +119,9 @@ pub struct OutputConfig {
     pub lockstep_timeout: Option<Duration>,
     /// An external stop flag (Ctrl-C/SIGTERM, see [`crate::signals`]); set → soft stop.
     pub stop_flag: Option<Arc<AtomicBool>>,
+    /// The show's control channel (e-stop, soft stop, pause/resume; see [`control`]).
+    /// With one, the loop sleeps between ticks in slices an e-stop cuts short.
+    pub control: Option<ShowControl>,
     /// Telemetry CSV path (`--log`).
     pub log_path: Option<PathBuf>,
     /// Run the loop thread under `SCHED_FIFO` at this priority (1..=99) on a real clock —
@@ -143,6 +148,7 @@ impl Default for OutputConfig {
             reconnect_interval_s: 0.1,
             lockstep_timeout: Some(Duration::from_secs(1)),
             stop_flag: None,
+            control: None,
             log_path: None,
             realtime_priority: None,
         }
@@ -218,10 +224,12 @@ pub enum LoopPhase {
     Reconnecting = 5,
     /// Finished.
     Done = 6,
+    /// Paused by the control channel: at rest, torque on, the stream read on.
+    Paused = 7,
 }
 
 impl LoopPhase {
-    fn from_u8(v: u8) -> Self {
+    pub(crate) fn from_u8(v: u8) -> Self {
         match v {
             0 => Self::SoftStart,
             1 => Self::Running,
@@ -229,6 +237,7 @@ impl LoopPhase {
             3 => Self::WatchdogRest,
             4 => Self::SoftStop,
             5 => Self::Reconnecting,
+            7 => Self::Paused,
             _ => Self::Done,
         }
     }

@@ -50,6 +50,8 @@ pub enum EndReason {
     BusFault(String),
     /// A pose move (`move_to_pose`) reached its pose.
     PoseReached,
+    /// An emergency stop from the control channel: torque off at once, no easing.
+    EStop,
 }
 
 impl fmt::Display for EndReason {
@@ -62,6 +64,7 @@ impl fmt::Display for EndReason {
             }
             EndReason::BusFault(m) => write!(f, "bus fault: {m}"),
             EndReason::PoseReached => write!(f, "pose reached"),
+            EndReason::EStop => write!(f, "emergency stop (torque off at once)"),
         }
     }
 }
@@ -209,6 +212,8 @@ pub struct RunReport {
     pub telemetry_error: Option<String>,
     /// Tick timing statistics.
     pub timing: TickTiming,
+    /// From the e-stop request to the end of the torque-off write (`None`: no e-stop).
+    pub estop_latency_s: Option<f64>,
 }
 
 impl RunReport {
@@ -294,6 +299,13 @@ impl fmt::Display for RunReport {
         }
         if let Some(e) = &self.telemetry_error {
             writeln!(f, "  telemetry error: {e}")?;
+        }
+        if let Some(l) = self.estop_latency_s {
+            writeln!(
+                f,
+                "  e-stop: torque-off written {:.2} ms after the request",
+                l * 1e3
+            )?;
         }
         Ok(())
     }

@@ -34,6 +34,8 @@ pub struct Feeder {
     retargeter: Retargeter,
     filter: LimitFilter,
     pose: Pose,
+    rest: Vec<f32>,
+    energy: f32,
     raw: Vec<f32>,
     out: Vec<f32>,
     index: u64,
@@ -55,6 +57,8 @@ impl Feeder {
             retargeter,
             filter,
             pose: Pose::rest(),
+            rest: rig.rest_pose_deg(),
+            energy: 1.0,
             raw: vec![0.0; n],
             out: vec![0.0; n],
             index: 0,
@@ -68,10 +72,26 @@ impl Feeder {
         self.t0_s + self.index as f64 / self.fps
     }
 
+    /// Scales the dance toward the rest pose for the frames pushed from now on: 1 the
+    /// full motion, 0 standing at rest (clamped to 0..=1; NaN counts as 1). The limit
+    /// filter smooths the change.
+    pub fn set_energy(&mut self, energy: f32) {
+        self.energy = if energy.is_nan() {
+            1.0
+        } else {
+            energy.clamp(0.0, 1.0)
+        };
+    }
+
     /// Retargets and limits one SMPL frame (147 floats) and stamps it.
     pub fn push(&mut self, frame: &[f32]) -> TimedTargets {
         self.pose.set_from_frame(frame);
         self.retargeter.frame_deg(&self.pose, &mut self.raw);
+        if self.energy < 1.0 {
+            for (r, rest) in self.raw.iter_mut().zip(&self.rest) {
+                *r = rest + self.energy * (*r - rest);
+            }
+        }
         self.filter.apply(&self.raw, &mut self.out);
         let t_s = self.t0_s + (self.index as f64 - FILTER_LAG_FRAMES) / self.fps;
         self.index += 1;

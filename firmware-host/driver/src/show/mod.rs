@@ -58,6 +58,10 @@ pub struct ShowParams {
     pub worker: MotionWorker,
     /// Keep every N-th frame (motion and angles) for a preview; 0 keeps none.
     pub keep_every: usize,
+    /// The track's beats, seconds of audio (sorted): with a control channel
+    /// (`output.control`) the show publishes how many have been heard. Empty: the show
+    /// publishes none (live mode's job publishes the tracker's).
+    pub beats_s: Vec<f64>,
 }
 
 /// Progress of a running show, for a status line.
@@ -88,6 +92,10 @@ pub enum ShowEnd {
     GenerationFailed,
     /// The output loop ended by itself (a fault); see the report.
     LoopEnded,
+    /// An e-stop from the control channel: torque off at once.
+    EStopped,
+    /// A soft stop from the control channel: the rig eased to rest.
+    Stopped,
 }
 
 /// Frames kept for a preview: every `every`-th frame.
@@ -136,8 +144,11 @@ pub fn run(
         output,
         mut worker,
         keep_every,
+        beats_s,
     } = params;
     let mut feeder = Feeder::new(&rig, retarget::FPS, 0.0)?;
+    let control = output.control.clone();
+    let mut beats_heard = 0usize;
     let stop: Option<Arc<AtomicBool>> = output.stop_flag.clone();
     let stopped = || stop.as_ref().is_some_and(|f| f.load(Ordering::Acquire));
     let stats = LiveStats::new(rig.servos.len());
@@ -175,6 +186,20 @@ pub fn run(
         });
     };
     let end = loop {
+        if let Some(c) = &control {
+            if c.estop_requested() {
+                break ShowEnd::EStopped;
+            }
+            if c.stop_requested() {
+                break ShowEnd::Stopped;
+            }
+            let heard = beats_s.partition_point(|&b| b <= clock.now_s());
+            if heard != beats_heard {
+                beats_heard = heard;
+                c.publish_beats(heard as u64);
+            }
+            feeder.set_energy(c.energy());
+        }
         if stopped() {
             break ShowEnd::Interrupted;
         }
@@ -232,8 +257,9 @@ pub fn run(
             }
             handle.wait()?
         }
-        ShowEnd::Interrupted | ShowEnd::LoopEnded => {
-            // The loop watches the stop flag itself / has ended already.
+        ShowEnd::Interrupted | ShowEnd::LoopEnded | ShowEnd::EStopped | ShowEnd::Stopped => {
+            // The loop watches the stop flag and the control channel itself / has ended
+            // already.
             handle.wait()?
         }
         ShowEnd::GenerationFailed => handle.stop()?,

@@ -7,6 +7,7 @@
 //! consumer, which only ever polls with a timeout. Dropping the worker closes the queue:
 //! the job's next [`Emitter::emit`] returns [`Stopped`] and the job ends.
 
+use crate::output::{Accent, ShowControl};
 use model::beatlock::WarpConfig;
 use model::pipeline::{load_model, PipelineError, TrackStream};
 use nets::dance::GenerateOptions;
@@ -269,20 +270,34 @@ pub fn clip_job(
 /// [`MotionWorker::prefetch`] before the bus is opened: `frames` frames to the music
 /// `features` (row-major, one row a frame), beat-locked when `beat_lock` is given
 /// ([`model::pipeline::TrackStream`]). Fed one token at a time as fast as the queue
-/// takes it, so it runs ahead of the playhead.
+/// takes it, so it runs ahead of the playhead. With a `control` channel, its accent is
+/// applied to the lock before every token (so a change reaches the frames not yet
+/// generated: keep the worker's queue short for it to be felt soon).
 pub fn dance_job(
     model_dir: Option<PathBuf>,
     features: Vec<f32>,
     frames: usize,
     opts: GenerateOptions,
     beat_lock: Option<(WarpConfig, Vec<f64>)>,
+    control: Option<ShowControl>,
 ) -> impl FnOnce(&mut Emitter) -> Result<(), JobError> + Send + 'static {
     move |em: &mut Emitter| {
         let fail = |e: PipelineError| JobError(one_line(&e));
         let model = load_model(model_dir.as_deref()).map_err(fail)?;
         let mut stream =
             TrackStream::new(&model, &features, frames, &opts, beat_lock).map_err(fail)?;
-        while let Some(chunk) = stream.next_chunk().map_err(fail)? {
+        let mut accent: Option<Accent> = None;
+        loop {
+            if let Some(a) = control.as_ref().map(ShowControl::accent) {
+                if accent != Some(a) {
+                    accent = Some(a);
+                    let (pulse, sharpness) = a.pulse();
+                    stream.set_pulse(pulse, sharpness);
+                }
+            }
+            let Some(chunk) = stream.next_chunk().map_err(fail)? else {
+                break;
+            };
             em.emit(chunk)?;
         }
         Ok(())
