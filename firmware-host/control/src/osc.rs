@@ -440,13 +440,16 @@ struct Reporter {
 impl Reporter {
     fn run(self) {
         let mut state: Option<&'static str> = None;
-        let mut beats = self.control.status().beats;
+        // Beats count from 1: every beat published after the start goes out.
+        let mut beats = 0u64;
         let mut faults_seen = 0u32;
         let mut faults_sent: Vec<(usize, PublishedFault)> = Vec::new();
         let mut bus_fault_sent = false;
         loop {
             // Read the flag first so the last pass sees everything before it.
             let last = self.shutdown.load(Ordering::Acquire);
+            // The count before the status, so a fault counted is in the status read.
+            let count = self.control.fault_count();
             let st = self.control.status();
             if st.beats > beats {
                 let from = (beats + 1).max(st.beats.saturating_sub(MAX_BEATS_PER_POLL - 1));
@@ -456,12 +459,7 @@ impl Reporter {
                 }
                 beats = st.beats;
             }
-            let name = crate::state_name(&st);
-            if state != Some(name) {
-                state = Some(name);
-                self.send("/mathdance/state", vec![OscType::String(name.into())]);
-            }
-            let count = self.control.fault_count();
+            // Faults before the state they may have caused.
             if count != faults_seen {
                 faults_seen = count;
                 for f in &st.faults {
@@ -487,6 +485,11 @@ impl Reporter {
                         vec![OscType::Int(-1), OscType::String("bus fault".into())],
                     );
                 }
+            }
+            let name = crate::state_name(&st);
+            if state != Some(name) {
+                state = Some(name);
+                self.send("/mathdance/state", vec![OscType::String(name.into())]);
             }
             if last {
                 break;

@@ -317,6 +317,14 @@ struct TorqueWatch {
     off_at: Arc<Mutex<Option<Instant>>>,
 }
 
+impl TorqueWatch {
+    fn note_off(&self) {
+        if let Ok(mut t) = self.off_at.lock() {
+            t.get_or_insert_with(Instant::now);
+        }
+    }
+}
+
 impl ServoBus for TorqueWatch {
     fn write_positions_deg(&mut self, targets_deg: &[f32]) -> Result<(), BusError> {
         self.inner.write_positions_deg(targets_deg)
@@ -327,9 +335,14 @@ impl ServoBus for TorqueWatch {
     fn set_torque(&mut self, on: bool) -> Result<(), BusError> {
         let r = self.inner.set_torque(on);
         if !on && r.is_ok() {
-            if let Ok(mut t) = self.off_at.lock() {
-                t.get_or_insert_with(Instant::now);
-            }
+            self.note_off();
+        }
+        r
+    }
+    fn torque_off_now(&mut self) -> Result<(), BusError> {
+        let r = self.inner.torque_off_now();
+        if r.is_ok() {
+            self.note_off();
         }
         r
     }

@@ -83,8 +83,14 @@ fn one_estop(rate_hz: f64, offset: Duration) -> (f64, f64) {
     assert_eq!(control.end(), ControlEnd::EStop);
     assert!(control.status().torque_off);
     let s = h.state();
-    let &(t_off, on) = s.torque_log.last().expect("a torque write");
+    let &(_, on) = s.torque_log.last().expect("a torque write");
     assert!(!on, "the last torque write turns it off");
+    let t_off = s
+        .torque_log
+        .iter()
+        .find(|(t, on)| !on && *t >= t_req)
+        .map(|(t, _)| *t)
+        .expect("a torque-off write after the request");
     assert!(
         s.writes.iter().all(|(t, _)| *t <= t_off),
         "no position write after the torque-off"

@@ -335,6 +335,17 @@ impl<L: DxlLink> ServoBus for DxlBus<L> {
         Ok(())
     }
 
+    fn torque_off_now(&mut self) -> Result<(), BusError> {
+        // One sync write (no status replies): every servo lets go in the same packet.
+        self.entries.clear();
+        for s in &self.servos {
+            self.entries.extend_from_slice(&[s.servo.id, 0]);
+        }
+        self.link
+            .sync_write(addr::TORQUE_ENABLE, 1, &self.entries)
+            .map_err(|e| link_to_bus(e, &self.link.port_name()))
+    }
+
     fn set_torque(&mut self, on: bool) -> Result<(), BusError> {
         let port = self.link.port_name();
         for i in 0..self.ids.len() {

@@ -105,6 +105,12 @@ pub trait ServoBus: Send {
     fn read_positions_deg(&mut self, out: &mut [f32]) -> Result<(), BusError>;
     /// Torque on or off for every rig servo.
     fn set_torque(&mut self, on: bool) -> Result<(), BusError>;
+    /// Torque off for every rig servo in the fewest bytes the protocol allows, without
+    /// waiting for answers: the e-stop's first write (the output loop confirms it with
+    /// [`ServoBus::set_torque`] after). Default: `set_torque(false)`.
+    fn torque_off_now(&mut self) -> Result<(), BusError> {
+        self.set_torque(false)
+    }
     /// Servos that answer a ping, across the whole id range.
     fn scan(&mut self) -> Result<Vec<FoundServo>, BusError>;
     /// Health per rig servo, in rig order.

@@ -316,8 +316,19 @@ impl Engine {
         self.cfg.control.as_ref().is_some_and(|c| c.paused())
     }
 
-    /// The e-stop: torque off before anything else, then the run ends (no easing).
+    /// The e-stop: torque off before anything else — one unanswered write to every
+    /// servo, then each servo's own confirmed write — and the run ends (no easing).
     fn estop_now(&mut self, now: f64) -> Flow {
+        let fast = self.bus.torque_off_now();
+        // Measured only when the torque was on to be cut.
+        let latency = if self.estopped_at_start {
+            None
+        } else {
+            self.cfg.control.as_ref().and_then(|c| c.since_estop())
+        };
+        if let Err(e) = &fast {
+            tracing::error!(error = %e, "e-stop: the torque-off broadcast failed");
+        }
         let mut off = false;
         for attempt in 1..=ESTOP_TRIES {
             match self.bus.set_torque(false) {
@@ -328,12 +339,7 @@ impl Engine {
                 Err(e) => tracing::error!(error = %e, attempt, "e-stop: torque off failed"),
             }
         }
-        // Measured only when the torque was on to be cut.
-        let latency = if self.estopped_at_start {
-            None
-        } else {
-            self.cfg.control.as_ref().and_then(|c| c.since_estop())
-        };
+        let off = off || fast.is_ok();
         self.report.estop_latency_s = latency.map(|d| d.as_secs_f64());
         self.report.torque_off = off;
         tracing::warn!(

@@ -331,6 +331,9 @@ impl<B: ServoBus> ServoBus for RecordingBus<B> {
     fn set_torque(&mut self, on: bool) -> Result<(), BusError> {
         self.inner.set_torque(on)
     }
+    fn torque_off_now(&mut self) -> Result<(), BusError> {
+        self.inner.torque_off_now()
+    }
     fn scan(&mut self) -> Result<Vec<FoundServo>, BusError> {
         self.inner.scan()
     }

@@ -156,6 +156,11 @@ impl ServoBus for MonitoredBus {
         self.failed(r)
     }
 
+    fn torque_off_now(&mut self) -> Result<(), BusError> {
+        let r = self.inner.torque_off_now();
+        self.failed(r)
+    }
+
     fn scan(&mut self) -> Result<Vec<FoundServo>, BusError> {
         self.inner.scan()
     }
