@@ -256,6 +256,12 @@ impl<'m> LiveDance<'m> {
         Ok(())
     }
 
+    /// Changes how hard the dance hits the beat from now on (see
+    /// [`BeatWarp::set_pulse`]).
+    pub fn set_pulse(&mut self, pulse: f64, sharpness: u32) {
+        self.warp.set_pulse(pulse, sharpness);
+    }
+
     /// The tempo being danced, beats a minute (`None` before one is confident).
     pub fn tempo_bpm(&self) -> Option<f64> {
         self.grid.period().map(|p| 60.0 / p)

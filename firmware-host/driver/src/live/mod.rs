@@ -19,6 +19,7 @@ pub use clock::AudioClock;
 
 use crate::audio::AudioSource;
 use crate::output::TimingHistogram;
+use crate::output::{Accent, ShowControl};
 use crate::show::{Emitter, JobError};
 use model::beatlock::{IdleState, WarpStats};
 use model::live::{LiveConfig, LiveDance, LiveError};
@@ -92,6 +93,9 @@ pub struct LiveJob {
     pub counters: Arc<LiveCounters>,
     /// Filled in when the job ends (however it ends).
     pub report: Arc<Mutex<LiveReport>>,
+    /// The show's control channel: the job applies its accent to the warp and publishes
+    /// the beats the tracker hears.
+    pub control: Option<ShowControl>,
 }
 
 impl LiveJob {
@@ -106,6 +110,7 @@ impl LiveJob {
             clock,
             counters,
             report,
+            control,
         } = self;
         let mut rep = LiveReport::default();
         let result = run_pipeline(
@@ -115,6 +120,7 @@ impl LiveJob {
             &config,
             clock.as_ref(),
             &counters,
+            control.as_ref(),
             &mut rep,
             em,
         );
@@ -133,6 +139,7 @@ fn run_pipeline(
     cfg: &LiveConfig,
     clock: Option<&AudioClock>,
     counters: &LiveCounters,
+    control: Option<&ShowControl>,
     rep: &mut LiveReport,
     em: &mut Emitter,
 ) -> Result<(), JobError> {
@@ -142,6 +149,7 @@ fn run_pipeline(
         LiveError::Features(_) => JobError(format!("{}: {}", source.describe(), one_line(&e))),
         e => JobError(one_line(&e)),
     })?;
+    let mut accent: Option<Accent> = None;
     let mut samples: Vec<f32> = Vec::new();
     let mut out: Vec<f32> = Vec::new();
     let mut read_total: u64 = 0;
@@ -167,6 +175,13 @@ fn run_pipeline(
             c.report(now_s);
         }
         ended = n == 0 || cfg.max_s.is_some_and(|m| audio_s >= m);
+        if let Some(a) = control.map(ShowControl::accent) {
+            if accent != Some(a) {
+                accent = Some(a);
+                let (pulse, sharpness) = a.pulse();
+                dance.set_pulse(pulse, sharpness);
+            }
+        }
         let late_before = dance.warp_stats().late_frames;
         let latency = &mut rep.latency;
         dance
@@ -186,6 +201,9 @@ fn run_pipeline(
             dance.warp_stats().late_frames - late_before,
             Ordering::Relaxed,
         );
+        if let Some(c) = control {
+            c.publish_beats(dance.beats());
+        }
         rep.delay_s = dance.delay_s();
         counters.tempo_centi_bpm.store(
             dance.tempo_bpm().map_or(0, |t| (t * 100.0).round() as u64),
@@ -274,6 +292,7 @@ mod tests {
             clock: None,
             counters: counters.clone(),
             report: report.clone(),
+            control: None,
         };
         let mut worker = MotionWorker::spawn("test-live", 64, move |em| job.run(em)).unwrap();
         worker.prefetch(1, Duration::from_secs(60)).unwrap();
@@ -287,6 +306,7 @@ mod tests {
                 output: OutputConfig::default(),
                 worker,
                 keep_every: 0,
+                beats_s: Vec::new(),
             },
             &mut |_| {},
         )
