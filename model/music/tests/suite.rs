@@ -2,6 +2,7 @@
 //! of one per file; see ARCHITECTURE.md, "Rules that hold").
 
 mod audio_decode;
+mod beats_levels;
 mod beats_loops;
 mod beats_online;
 mod features_external;

@@ -4,8 +4,11 @@
 //!   envelope, scored over 60–200 BPM by a metrical comb — the geometric mean of the
 //!   autocorrelation at one beat, half a bar and a bar of 4/4, times a log-normal prior
 //!   around 120 BPM — with a double-tempo check for alternating accents.
-//! - [`track_beats`]: Ellis's (2007) dynamic-programming beat tracker for that tempo.
-//! - [`beat_track`]: both, with the tempo refined from the tracked beats.
+//! - [`track_beats`]: Ellis's (2007) dynamic-programming beat tracker for that tempo, on
+//!   the envelope interpolated to a quarter frame.
+//! - [`beat_track`]: both, then the accent check (a tracked pulse whose every other beat
+//!   is clearly the stronger is a subdivision: the stronger half is the beat), with the
+//!   tempo refined from the tracked beats.
 //! - [`OnlineBeatTracker`]: a causal tracker for live mode, updated every frame: the
 //!   same comb on a 4 s autocorrelation, a 0.75 s one that detects tempo changes, and a
 //!   16-beat phase comb over the full-band and bass-band onsets.
@@ -23,7 +26,10 @@ pub use online::{BeatState, OnlineBeatTracker};
 pub use tempo::{
     autocorrelation, detrend, estimate_tempo, TempoEstimate, MAX_BPM, MIN_BPM, PRIOR_BPM,
 };
-pub use tracker::{beat_track, beat_track_bands, f_measure, track_beats, BeatTrack};
+pub use tracker::{
+    beat_track, beat_track_bands, f_measure, track_beats, BeatTrack, ACCENT_RATIO,
+    FULL_BAND_ACCENT, UPSAMPLE,
+};
 
 /// Mean delay, in frames, between an onset in the audio and the end of the frame in which
 /// the causal onset envelope peaks. Measured on click tracks

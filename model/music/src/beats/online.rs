@@ -292,7 +292,7 @@ impl OnlineBeatTracker {
             self.next_beat = grid0 + k * p;
             if self.next_beat < t + 0.5 {
                 is_beat = true;
-                self.last_beat = t;
+                self.last_beat = self.next_beat;
                 self.next_beat += p;
             }
         } else if confidence < MIN_CONFIDENCE {

@@ -6,6 +6,21 @@ use super::{frame_time_s, SILENCE_ONSET};
 
 /// How strongly the tracker holds to the tempo (librosa's default, 100).
 const TIGHTNESS: f32 = 100.0;
+/// How much stronger the mean bass-band onset at one half of the tracked beats (every
+/// other beat) must be than at the other half for the offline tracker to take the
+/// stronger half as the beat, at half the tempo (see [`beat_track_bands`]). Chosen on the
+/// development half of the annotated recordings (GTZAN files with an even index; the
+/// 2026-12-17 decision record): 1.3 traded double-tempo errors for half-tempo ones,
+/// 1.5–1.7 scored alike, 2 and more left most doubles.
+pub const ACCENT_RATIO: f32 = 1.5;
+/// The full-band onset at the stronger half of the tracked beats must lie within these
+/// multiples of that at the weaker half for the accent check to halve the tempo: above
+/// the lower bound, the stronger half stands out in the full band too; below the upper
+/// one, the weaker half still holds a pulse (the hats of a subdivision) rather than
+/// near silence, as in sparse electronic patterns (a kick every other beat) whose
+/// tracked level stands. The lower bound was fixed at the bass ratio's 1.5 before the
+/// sonic-pi loops were looked at (compus and industrial hold 3.3 and 4.0, safari 1.48).
+pub const FULL_BAND_ACCENT: (f32, f32) = (1.5, 3.0);
 
 /// Tempo and beat times of a clip.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,13 +33,43 @@ pub struct BeatTrack {
 
 /// Tracks beats at `bpm` through an onset envelope sampled at `fps`: the sequence of
 /// frames maximising onset strength at the beats minus `TIGHTNESS · ln(Δ/period)²` for
-/// each inter-beat interval Δ. Weak beats at the ends (onset below half the RMS of the
+/// each inter-beat interval Δ. The programme runs on the envelope linearly interpolated
+/// to [`UPSAMPLE`] points a frame, so beats fall between frames and the inter-beat
+/// intervals are not whole frames (at 30 fps a whole-frame interval is up to 4 % off
+/// the tempo at 130 BPM). Weak beats at the ends (onset below half the RMS of the
 /// envelope) are trimmed. Returns beat times in seconds.
 pub fn track_beats(onset: &[f32], fps: f32, bpm: f32) -> Vec<f64> {
-    let n = onset.len();
-    if n == 0 || !(bpm.is_finite() && bpm > 0.0) || onset.iter().all(|&o| o < SILENCE_ONSET) {
+    if onset.is_empty()
+        || !(bpm.is_finite() && bpm > 0.0)
+        || !(fps.is_finite() && fps > 0.0)
+        || onset.iter().all(|&o| o < SILENCE_ONSET)
+    {
         return Vec::new();
     }
+    let fine = upsample(onset, UPSAMPLE);
+    track_fine(&fine, fps * UPSAMPLE as f32, bpm)
+        .into_iter()
+        .map(|t| frame_time_s(t / UPSAMPLE as f64, fps))
+        .collect()
+}
+
+/// Sub-frame steps per feature frame of the envelope the dynamic programme runs on.
+pub const UPSAMPLE: usize = 4;
+
+/// `x` linearly interpolated to `k` points per sample (the last sample held).
+fn upsample(x: &[f32], k: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(x.len() * k);
+    for (i, &a) in x.iter().enumerate() {
+        let b = x.get(i + 1).copied().unwrap_or(a);
+        out.extend((0..k).map(|j| a + (b - a) * j as f32 / k as f32));
+    }
+    out
+}
+
+/// The dynamic programme of [`track_beats`] on an envelope at `fps`: beat positions in
+/// samples of `onset`.
+fn track_fine(onset: &[f32], fps: f32, bpm: f32) -> Vec<f64> {
+    let n = onset.len();
     let period = 60.0 * fps / bpm;
     // Local score: the envelope scaled to unit standard deviation.
     let mean = onset.iter().sum::<f32>() / n as f32;
@@ -89,28 +134,37 @@ pub fn track_beats(onset: &[f32], fps: f32, bpm: f32) -> Vec<f64> {
     // Trim weak beats at both ends.
     let rms = (local.iter().map(|x| x * x).sum::<f32>() / n as f32).sqrt();
     let strength = |t: usize| {
-        let a = t.saturating_sub(1);
-        let b = (t + 2).min(n);
+        let a = t.saturating_sub(UPSAMPLE);
+        let b = (t + UPSAMPLE + 1).min(n);
         local[a..b].iter().fold(0.0f32, |m, &x| m.max(x))
     };
     let threshold = 0.5 * rms;
     let start = frames.iter().position(|&t| strength(t) >= threshold);
     let end = frames.iter().rposition(|&t| strength(t) >= threshold);
     match (start, end) {
-        (Some(s), Some(e)) if s <= e => frames[s..=e]
-            .iter()
-            .map(|&t| frame_time_s(t as f64, fps))
-            .collect(),
+        (Some(s), Some(e)) if s <= e => frames[s..=e].iter().map(|&t| t as f64).collect(),
         _ => Vec::new(),
     }
 }
 
 /// Tempo estimate ([`estimate_tempo`]: the metrical comb, which already weighs the 3:2
-/// and 4:3 neighbours through the bar), an octave check (×2, ×½: the level whose
-/// tracked beats best match the onset peaks wins, with a mild prior), beat tracking,
+/// and 4:3 neighbours through the bar), beat tracking at that tempo ([`track_beats`]),
 /// then the tempo refined as the least-squares slope of beat time against beat number
-/// (kept only when within 8 % of the level's tempo).
+/// (kept only when within 8 % of the estimate). With the full band alone there is no
+/// telling a backbeat from a subdivision, so the tempo octave is the comb's; the accent
+/// check of [`beat_track_bands`] needs the bass band.
 pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
+    track_levels(onset, None, fps)
+}
+
+/// [`beat_track`], with the accent check when `bass` (one value per `onset` frame) is
+/// given: while the bass-band onset at every other tracked beat exceeds [`ACCENT_RATIO`]
+/// times that at the beats between, and the full band favours the same half within
+/// [`FULL_BAND_ACCENT`], the tracked pulse is a subdivision (eighth-note hats or strumming between
+/// the kicks) and the stronger half is the beat, at half the tempo (down to
+/// [`MIN_BPM`], at most twice). A backbeat does not trigger it: the kick under beats 1
+/// and 3 and the snare on 2 and 4 both reach the bass band.
+fn track_levels(onset: &[f32], bass: Option<&[f32]>, fps: f32) -> BeatTrack {
     let est = estimate_tempo(onset, fps);
     if est.bpm <= 0.0 {
         return BeatTrack {
@@ -118,36 +172,45 @@ pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
             beats_s: Vec::new(),
         };
     }
-    // Octave check: track at the estimate, its double and its half, keep the tempo whose
-    // beats best explain the onset peaks (F-measure of beats against peaks).
-    let peaks = onset_peaks(onset);
-    let mut best: Option<(f32, f32, Vec<f64>)> = None;
-    for ratio in [1.0f32, 2.0, 0.5] {
-        let bpm = est.bpm * ratio;
-        // The range is a guide, not a wall: allow 3 % beyond it for the ratio checks.
-        if !(MIN_BPM / 1.03..=MAX_BPM * 1.03).contains(&bpm) {
-            continue;
-        }
-        let beats = track_beats(onset, fps, bpm);
-        let frames: Vec<f64> = beats.iter().map(|&b| frame_of(b, fps)).collect();
-        let fit = peak_fit(&peaks, &frames) * prior(bpm).powf(0.25);
-        // The estimate itself wins ties: another level must fit clearly better.
-        let fit = if ratio == 1.0 { fit * 1.05 } else { fit };
-        if best.as_ref().is_none_or(|(_, f, _)| fit > *f) {
-            best = Some((bpm, fit, beats));
+    // Full band alone: the octave check. With the bass band: the accent check instead
+    // (the octave check's peak fit prefers the faster level, the subdivision).
+    let ratios: &[f32] = if bass.is_some() {
+        &[1.0]
+    } else {
+        &[1.0, 2.0, 0.5]
+    };
+    let (mut bpm, mut beats_s) = octave_check(onset, fps, est.bpm, ratios);
+    if let Some(bass) = bass.filter(|b| b.len() == onset.len()) {
+        for _ in 0..2 {
+            // The range is a guide, not a wall: 3 % below it is allowed.
+            if 0.5 * bpm < MIN_BPM / 1.03 || beats_s.len() < 8 {
+                break;
+            }
+            let (even, odd) = alternation(onset, &beats_s, fps);
+            let (bass_even, bass_odd) = alternation(bass, &beats_s, fps);
+            let (strong, weak, bass_strong, bass_weak) = if even >= odd {
+                (even, odd, bass_even, bass_odd)
+            } else {
+                (odd, even, bass_odd, bass_even)
+            };
+            if strong <= FULL_BAND_ACCENT.0 * weak
+                || strong > FULL_BAND_ACCENT.1 * weak
+                || bass_strong <= ACCENT_RATIO * bass_weak
+            {
+                break;
+            }
+            let first = usize::from(odd > even);
+            beats_s = beats_s.iter().copied().skip(first).step_by(2).collect();
+            bpm *= 0.5;
         }
     }
-    let Some((bpm, _, beats_s)) = best else {
-        return BeatTrack {
-            tempo_bpm: 0.0,
-            beats_s: Vec::new(),
-        };
-    };
     let tempo_bpm = refine_tempo(&beats_s, bpm).unwrap_or(bpm);
     BeatTrack { tempo_bpm, beats_s }
 }
 
-/// [`beat_track`] with the beat phase checked against the bass band, as the online
+/// [`beat_track`] with the bass band: first the accent check (the tempo octave: a pulse
+/// whose every other beat carries clearly more bass is a subdivision, see
+/// [`ACCENT_RATIO`]), then the beat phase checked against the bass band, as the online
 /// tracker places it: the tracked beats and the midpoints between them (the other phase
 /// at this tempo) are each scored by the full-band onset at the beats plus half the
 /// bass-band (< 240 Hz) onset (the online tracker's weight), each band normalised by the
@@ -156,7 +219,7 @@ pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
 /// bass notes on the "and") can settle half a beat off; the kick, on the beat in most
 /// dance music, pulls it back. `bass` has one value per `onset` frame.
 pub fn beat_track_bands(onset: &[f32], bass: &[f32], fps: f32) -> BeatTrack {
-    let track = beat_track(onset, fps);
+    let track = track_levels(onset, Some(bass), fps);
     if track.beats_s.len() < 4 || bass.len() != onset.len() {
         return track;
     }
@@ -210,6 +273,49 @@ pub fn beat_track_bands(onset: &[f32], bass: &[f32], fps: f32) -> BeatTrack {
     } else {
         track
     }
+}
+
+/// Octave check: tracks at `bpm` times each of `ratios` (the first is the estimate) and
+/// keeps the level whose beats best explain the onset peaks (F-measure of beats against
+/// peaks, times a mild prior); the estimate wins ties.
+fn octave_check(onset: &[f32], fps: f32, bpm: f32, ratios: &[f32]) -> (f32, Vec<f64>) {
+    let peaks = onset_peaks(onset);
+    let mut best: Option<(f32, f32, Vec<f64>)> = None;
+    for &ratio in ratios {
+        let level = bpm * ratio;
+        // The range is a guide, not a wall: allow 3 % beyond it for the ratio checks.
+        if !(MIN_BPM / 1.03..=MAX_BPM * 1.03).contains(&level) {
+            continue;
+        }
+        let beats = track_beats(onset, fps, level);
+        let frames: Vec<f64> = beats.iter().map(|&b| frame_of(b, fps)).collect();
+        let fit = peak_fit(&peaks, &frames) * prior(level).powf(0.25);
+        // The estimate itself wins ties: another level must fit clearly better.
+        let fit = if ratio == 1.0 { fit * 1.05 } else { fit };
+        if best.as_ref().is_none_or(|(_, f, _)| fit > *f) {
+            best = Some((level, fit, beats));
+        }
+    }
+    best.map_or((bpm, Vec::new()), |(level, _, beats)| (level, beats))
+}
+
+/// Mean onset strength at the even-numbered and at the odd-numbered beats (the largest
+/// value within a frame of each beat).
+fn alternation(onset: &[f32], beats_s: &[f64], fps: f32) -> (f32, f32) {
+    let n = onset.len();
+    let (mut sum, mut count) = ([0.0f32; 2], [0usize; 2]);
+    for (i, &b) in beats_s.iter().enumerate() {
+        let f = frame_of(b, fps).round().max(0.0) as usize;
+        let v = onset[f.saturating_sub(1).min(n - 1)..(f + 2).min(n)]
+            .iter()
+            .fold(0.0f32, |m, &x| m.max(x));
+        sum[i % 2] += v;
+        count[i % 2] += 1;
+    }
+    (
+        sum[0] / count[0].max(1) as f32,
+        sum[1] / count[1].max(1) as f32,
+    )
 }
 
 /// Inverse of [`frame_time_s`].

@@ -1,0 +1,168 @@
+//! The offline tracker's tempo octave and sub-frame beat times, on synthetic drums:
+//! eighth-note hats between a kick and a snare are a subdivision, not the beat (the
+//! accent check of `beat_track_bands`); a backbeat (snare on 2 and 4 over a kick on every
+//! beat) is not halved; beats fall between feature frames, so the tempo read off the
+//! tracked beats (median inter-beat interval, as mir_eval reads it) is not rounded to a
+//! whole number of frames.
+
+use music::audio::synth::drum_track;
+use music::audio::Audio;
+use music::beats::scores::tempo_from_beats;
+use music::beats::{beat_track, f_measure};
+use music::features::{beat_track_frames, extract_frames, COL_ONSET, FEATURE_FPS};
+
+const SR: u32 = 22_050;
+
+/// A deterministic noise source (xorshift), so the audio is the same on every run.
+struct Noise(u64);
+
+impl Noise {
+    fn next(&mut self) -> f32 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+    }
+}
+
+fn add(buf: &mut [f32], t_s: f64, sound: impl Iterator<Item = f32>) {
+    let start = (t_s * f64::from(SR)).round() as usize;
+    for (x, s) in buf.iter_mut().skip(start).zip(sound) {
+        *x += s;
+    }
+}
+
+/// A rock beat at `bpm`: kick on 1 and 3, snare on 2 and 4, and a closed hi-hat on every
+/// eighth note, as loud on the "and" as on the beat. Returns the audio and the beats.
+fn rock_beat(bpm: f64, duration_s: f64, offset_s: f64) -> (Audio, Vec<f64>) {
+    let n = (duration_s * f64::from(SR)) as usize;
+    let mut buf = vec![0.0f32; n];
+    let mut noise = Noise(0x9e37_79b9_7f4a_7c15);
+    let period = 60.0 / bpm;
+    let beats: Vec<f64> = (0..)
+        .map(|k| offset_s + k as f64 * period)
+        .take_while(|&t| t < duration_s - 0.2)
+        .collect();
+    let sr = SR as f32;
+    for (i, &b) in beats.iter().enumerate() {
+        if i % 2 == 0 {
+            // Kick: a sine falling from 110 to 50 Hz, 150 ms.
+            let kick = (0..(0.15 * sr) as usize).map(|j| {
+                let t = j as f32 / sr;
+                let f = 50.0 + 60.0 * (-t / 0.03).exp();
+                0.9 * (-t / 0.05).exp() * (2.0 * std::f32::consts::PI * f * t).sin()
+            });
+            add(&mut buf, b, kick);
+        } else {
+            // Snare: noise and a 190 Hz body, 120 ms.
+            let body: Vec<f32> = (0..(0.12 * sr) as usize)
+                .map(|j| {
+                    let t = j as f32 / sr;
+                    (-t / 0.04).exp()
+                        * (0.5 * noise.next()
+                            + 0.3 * (2.0 * std::f32::consts::PI * 190.0 * t).sin())
+                })
+                .collect();
+            add(&mut buf, b, body.into_iter());
+        }
+        for half in [0.0, 0.5] {
+            // Closed hat: high-passed noise, 40 ms.
+            let mut prev = 0.0f32;
+            let hat: Vec<f32> = (0..(0.04 * sr) as usize)
+                .map(|j| {
+                    let w = noise.next();
+                    let hp = w - prev;
+                    prev = w;
+                    0.5 * (-(j as f32 / sr) / 0.012).exp() * hp
+                })
+                .collect();
+            add(&mut buf, b + half * period, hat.into_iter());
+        }
+    }
+    (
+        Audio {
+            sample_rate: SR,
+            samples: buf,
+        },
+        beats,
+    )
+}
+
+fn onset_of(audio: &Audio) -> Vec<f32> {
+    extract_frames(audio)
+        .unwrap()
+        .iter()
+        .map(|f| f.values[COL_ONSET])
+        .collect()
+}
+
+#[test]
+fn eighth_note_hats_between_kick_and_snare_are_a_subdivision_not_the_beat() {
+    let mut report = Vec::new();
+    let mut ok = true;
+    for bpm in [70.0, 80.0, 90.0, 100.0] {
+        let (audio, truth) = rock_beat(bpm, 30.0, 0.3);
+        let frames = extract_frames(&audio).unwrap();
+        let track = beat_track_frames(&frames);
+        // The full band alone (no accent check), for the report.
+        let full = beat_track(&onset_of(&audio), FEATURE_FPS);
+        let f = f_measure(&truth, &track.beats_s, 0.07);
+        let err = (f64::from(track.tempo_bpm) / bpm - 1.0).abs();
+        report.push(format!(
+            "{bpm} BPM: {:.1} BPM, F {f:.3} (full band alone {:.1} BPM)",
+            track.tempo_bpm, full.tempo_bpm
+        ));
+        ok &= err < 0.02 && f >= 0.9;
+    }
+    let text = report.join("\n");
+    println!("{text}");
+    assert!(ok, "{text}");
+}
+
+#[test]
+fn a_backbeat_is_not_halved_by_the_accent_check() {
+    let mut report = Vec::new();
+    let mut ok = true;
+    for bpm in [90.0, 120.0, 140.0] {
+        let (audio, truth) = drum_track(bpm, 20.0, SR, 0.25);
+        let track = beat_track_frames(&extract_frames(&audio).unwrap());
+        let f = f_measure(&truth, &track.beats_s, 0.07);
+        let err = (f64::from(track.tempo_bpm) / bpm - 1.0).abs();
+        report.push(format!("{bpm} BPM: {:.1} BPM, F {f:.3}", track.tempo_bpm));
+        ok &= err < 0.02 && f >= 0.9;
+    }
+    let text = report.join("\n");
+    println!("{text}");
+    assert!(ok, "{text}");
+}
+
+#[test]
+fn beat_intervals_are_not_whole_frames() {
+    // An onset envelope of broad pulses (a raised cosine 8 frames wide, as a strummed or
+    // legato onset smears over several frames) at 131 BPM: 13.74 frames a beat at 30 fps.
+    // Whole-frame beats give a median interval of 14 frames (128.6 BPM, 1.9 % slow) or 13
+    // (138.5 BPM, 5.7 % fast).
+    let mut report = Vec::new();
+    let mut ok = true;
+    for bpm in [97.0f64, 131.0, 163.0] {
+        let period = 60.0 * f64::from(FEATURE_FPS) / bpm;
+        let onset: Vec<f32> = (0..900)
+            .map(|t| {
+                let phase = (t as f64 / period).fract();
+                let d = phase.min(1.0 - phase) * period; // frames from the nearest beat
+                if d < 4.0 {
+                    (0.5 + 0.5 * (std::f64::consts::PI * d / 4.0).cos()) as f32
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let beats = music::beats::track_beats(&onset, FEATURE_FPS, bpm as f32);
+        let median = tempo_from_beats(&beats);
+        report.push(format!("{bpm} BPM: median interval {median:.2} BPM"));
+        ok &= (median / bpm - 1.0).abs() < 0.01;
+    }
+    let text = report.join("\n");
+    println!("{text}");
+    assert!(ok, "{text}");
+}
