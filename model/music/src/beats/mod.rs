@@ -26,10 +26,7 @@ pub use online::{BeatState, OnlineBeatTracker};
 pub use tempo::{
     autocorrelation, detrend, estimate_tempo, TempoEstimate, MAX_BPM, MIN_BPM, PRIOR_BPM,
 };
-pub use tracker::{
-    beat_track, beat_track_bands, f_measure, track_beats, BeatTrack, ACCENT_RATIO,
-    FULL_BAND_ACCENT, UPSAMPLE,
-};
+pub use tracker::{beat_track, beat_track_bands, f_measure, track_beats, BeatTrack, UPSAMPLE};
 
 /// Mean delay, in frames, between an onset in the audio and the end of the frame in which
 /// the causal onset envelope peaks. Measured on click tracks
@@ -44,3 +41,16 @@ pub fn frame_time_s(t: f64, fps: f32) -> f64 {
 
 /// Onset strength below this everywhere means silence: no tempo, no beats.
 pub const SILENCE_ONSET: f32 = 1e-3;
+
+/// How much stronger the mean bass-band onset at one half of the tracked beats (every
+/// other beat) must be than at the other half for the offline tracker to take the
+/// stronger half as the beat, at half the tempo (see [`beat_track_bands`]). Chosen on the
+/// development half of the annotated recordings (docs/decisions/2026-12-17-offline-accent-check.md).
+pub const ACCENT_RATIO: f32 = 1.5;
+/// The full-band onset at the stronger half of the tracked beats must lie within these
+/// multiples of that at the weaker half for the accent check to halve the tempo: above
+/// the lower bound, the stronger half stands out in the full band too; up to the upper
+/// one, the weaker half still holds a pulse (the hats of a subdivision) rather than
+/// near silence, as in sparse electronic patterns (a kick every other beat), whose
+/// tracked level stands.
+pub const FULL_BAND_ACCENT: (f32, f32) = (1.5, 3.0);

@@ -2,25 +2,10 @@
 
 use super::online::BASS_WEIGHT;
 use super::tempo::{estimate_tempo, prior, MAX_BPM, MIN_BPM};
-use super::{frame_time_s, SILENCE_ONSET};
+use super::{frame_time_s, ACCENT_RATIO, FULL_BAND_ACCENT, SILENCE_ONSET};
 
 /// How strongly the tracker holds to the tempo (librosa's default, 100).
 const TIGHTNESS: f32 = 100.0;
-/// How much stronger the mean bass-band onset at one half of the tracked beats (every
-/// other beat) must be than at the other half for the offline tracker to take the
-/// stronger half as the beat, at half the tempo (see [`beat_track_bands`]). Chosen on the
-/// development half of the annotated recordings (GTZAN files with an even index; the
-/// 2026-12-17 decision record): 1.3 traded double-tempo errors for half-tempo ones,
-/// 1.5–1.7 scored alike, 2 and more left most doubles.
-pub const ACCENT_RATIO: f32 = 1.5;
-/// The full-band onset at the stronger half of the tracked beats must lie within these
-/// multiples of that at the weaker half for the accent check to halve the tempo: above
-/// the lower bound, the stronger half stands out in the full band too; below the upper
-/// one, the weaker half still holds a pulse (the hats of a subdivision) rather than
-/// near silence, as in sparse electronic patterns (a kick every other beat) whose
-/// tracked level stands. The lower bound was fixed at the bass ratio's 1.5 before the
-/// sonic-pi loops were looked at (compus and industrial hold 3.3 and 4.0, safari 1.48).
-pub const FULL_BAND_ACCENT: (f32, f32) = (1.5, 3.0);
 
 /// Tempo and beat times of a clip.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,23 +133,24 @@ fn track_fine(onset: &[f32], fps: f32, bpm: f32) -> Vec<f64> {
 }
 
 /// Tempo estimate ([`estimate_tempo`]: the metrical comb, which already weighs the 3:2
-/// and 4:3 neighbours through the bar), beat tracking at that tempo ([`track_beats`]),
-/// then the tempo refined as the least-squares slope of beat time against beat number
-/// (kept only when within 8 % of the estimate). With the full band alone there is no
-/// telling a backbeat from a subdivision, so the tempo octave is the comb's; the accent
-/// check of [`beat_track_bands`] needs the bass band.
+/// and 4:3 neighbours through the bar), an octave check (×2, ×½: the level whose tracked
+/// beats best match the onset peaks wins, with a mild prior), beat tracking
+/// ([`track_beats`]), then the tempo refined as the least-squares slope of beat time
+/// against beat number (kept only when within 8 % of the level's tempo). With the bass
+/// band, [`beat_track_bands`] replaces the octave check by an accent check.
 pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
     track_levels(onset, None, fps)
 }
 
-/// [`beat_track`], with the accent check when `bass` (one value per `onset` frame) is
-/// given: while the bass-band onset at every other tracked beat exceeds [`ACCENT_RATIO`]
+/// [`beat_track`], with the accent check instead of the octave check when `bass` (one
+/// value per `onset` frame) is given: while the bass-band onset at every other tracked beat exceeds [`ACCENT_RATIO`]
 /// times that at the beats between, and the full band favours the same half within
 /// [`FULL_BAND_ACCENT`], the tracked pulse is a subdivision (eighth-note hats or strumming between
 /// the kicks) and the stronger half is the beat, at half the tempo (down to
 /// [`MIN_BPM`], at most twice). A backbeat does not trigger it: the kick under beats 1
 /// and 3 and the snare on 2 and 4 both reach the bass band.
 fn track_levels(onset: &[f32], bass: Option<&[f32]>, fps: f32) -> BeatTrack {
+    let bass = bass.filter(|b| b.len() == onset.len());
     let est = estimate_tempo(onset, fps);
     if est.bpm <= 0.0 {
         return BeatTrack {
@@ -180,7 +166,7 @@ fn track_levels(onset: &[f32], bass: Option<&[f32]>, fps: f32) -> BeatTrack {
         &[1.0, 2.0, 0.5]
     };
     let (mut bpm, mut beats_s) = octave_check(onset, fps, est.bpm, ratios);
-    if let Some(bass) = bass.filter(|b| b.len() == onset.len()) {
+    if let Some(bass) = bass {
         for _ in 0..2 {
             // The range is a guide, not a wall: 3 % below it is allowed.
             if 0.5 * bpm < MIN_BPM / 1.03 || beats_s.len() < 8 {
