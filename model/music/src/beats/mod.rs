@@ -4,8 +4,11 @@
 //!   envelope, scored over 60–200 BPM by a metrical comb — the geometric mean of the
 //!   autocorrelation at one beat, half a bar and a bar of 4/4, times a log-normal prior
 //!   around 120 BPM — with a double-tempo check for alternating accents.
-//! - [`track_beats`]: Ellis's (2007) dynamic-programming beat tracker for that tempo.
-//! - [`beat_track`]: both, with the tempo refined from the tracked beats.
+//! - [`track_beats`]: Ellis's (2007) dynamic-programming beat tracker for that tempo, on
+//!   the envelope interpolated to a quarter frame.
+//! - [`beat_track`]: both, then the accent check (a tracked pulse whose every other beat
+//!   is clearly the stronger is a subdivision: the stronger half is the beat), with the
+//!   tempo refined from the tracked beats.
 //! - [`OnlineBeatTracker`]: a causal tracker for live mode, updated every frame: the
 //!   same comb on a 4 s autocorrelation, a 0.75 s one that detects tempo changes, and a
 //!   16-beat phase comb over the full-band and bass-band onsets.
@@ -23,7 +26,7 @@ pub use online::{BeatState, OnlineBeatTracker};
 pub use tempo::{
     autocorrelation, detrend, estimate_tempo, TempoEstimate, MAX_BPM, MIN_BPM, PRIOR_BPM,
 };
-pub use tracker::{beat_track, beat_track_bands, f_measure, track_beats, BeatTrack};
+pub use tracker::{beat_track, beat_track_bands, f_measure, track_beats, BeatTrack, UPSAMPLE};
 
 /// Mean delay, in frames, between an onset in the audio and the end of the frame in which
 /// the causal onset envelope peaks. Measured on click tracks
@@ -38,3 +41,16 @@ pub fn frame_time_s(t: f64, fps: f32) -> f64 {
 
 /// Onset strength below this everywhere means silence: no tempo, no beats.
 pub const SILENCE_ONSET: f32 = 1e-3;
+
+/// How much stronger the mean bass-band onset at one half of the tracked beats (every
+/// other beat) must be than at the other half for the offline tracker to take the
+/// stronger half as the beat, at half the tempo (see [`beat_track_bands`]). Chosen on the
+/// development half of the annotated recordings (docs/decisions/2026-12-17-offline-accent-check.md).
+pub const ACCENT_RATIO: f32 = 1.5;
+/// The full-band onset at the stronger half of the tracked beats must lie within these
+/// multiples of that at the weaker half for the accent check to halve the tempo: above
+/// the lower bound, the stronger half stands out in the full band too; up to the upper
+/// one, the weaker half still holds a pulse (the hats of a subdivision) rather than
+/// near silence, as in sparse electronic patterns (a kick every other beat), whose
+/// tracked level stands.
+pub const FULL_BAND_ACCENT: (f32, f32) = (1.5, 3.0);
