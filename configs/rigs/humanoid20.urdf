@@ -7,189 +7,299 @@
      Positive angles: shoulder roll raises the arm sideways, shoulder pitch swings it
      forward, elbow/knee flex, hip roll abducts, hip pitch flexes forward, ankle pitch lifts
      the toes, ankle roll inverts the sole, head pan looks left, head tilt looks up.
-     Limits are radians (6 decimals) of whole degrees; velocity 300 deg/s (200 for the head). -->
+     Limits are radians (6 decimals) of whole degrees; velocity 300 deg/s (200 for the head).
+     Bodies: each link's <inertial> sits at the centre of its collision geometry, with the
+     inertia of a uniform solid of that shape; the link masses total 3.53 kg.
+     Collision convention (mathdance): a <cylinder> is read as a CAPSULE whose segment is
+     the cylinder's axis (local Z of its <origin>, `length` long, centred on the origin),
+     with hemispherical caps of the same radius at both ends; a <sphere> is a capsule of
+     zero length. Other shapes are ignored. The soles are in humanoid20.toml ([[sole]]). -->
 <robot name="humanoid20">
   <link name="base_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0.085 0" rpy="0 0 0"/>
       <mass value="0.9"/>
-      <inertia ixx="0.000324" ixy="0" ixz="0" iyy="0.000324" iyz="0" izz="0.000324"/>
+      <inertia ixx="0.00429467" ixy="0" ixz="0" iyy="0.000754461" iyz="0" izz="0.00429467"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0.085 0" rpy="-1.570796 0 0"/>
+      <geometry><cylinder radius="0.042" length="0.17"/></geometry>
+    </collision>
   </link>
   <link name="neck_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0.015 0" rpy="0 0 0"/>
       <mass value="0.08"/>
-      <inertia ixx="2.88e-05" ixy="0" ixz="0" iyy="2.88e-05" iyz="0" izz="2.88e-05"/>
+      <inertia ixx="2.33681e-05" ixy="0" ixz="0" iyy="9.38888e-06" iyz="0" izz="2.33681e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0.015 0" rpy="-1.570796 0 0"/>
+      <geometry><cylinder radius="0.016" length="0.03"/></geometry>
+    </collision>
   </link>
   <link name="head_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0.045 0.005" rpy="0 0 0"/>
       <mass value="0.25"/>
-      <inertia ixx="9e-05" ixy="0" ixz="0" iyy="9e-05" iyz="0" izz="9e-05"/>
+      <inertia ixx="0.000237632" ixy="0" ixz="0" iyy="0.000188005" iyz="0" izz="0.000237632"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0.045 0.005" rpy="-1.570796 0 0"/>
+      <geometry><cylinder radius="0.042" length="0.02"/></geometry>
+    </collision>
   </link>
   <link name="left_shoulder_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="3.49714e-05" ixy="0" ixz="0" iyy="3.49714e-05" iyz="0" izz="2.12571e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.02"/></geometry>
+    </collision>
   </link>
   <link name="left_upper_arm_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0535 0 -0.002" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="2.30327e-05" ixy="0" ixz="5.12492e-06" iyy="0.000121687" iyz="0" izz="0.000121421"/>
     </inertial>
+    <collision>
+      <origin xyz="0.0535 0 -0.002" rpy="0 1.622698 0"/>
+      <geometry><cylinder radius="0.02" length="0.0771038"/></geometry>
+    </collision>
   </link>
   <link name="left_forearm_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0475 0 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="1.84975e-05" ixy="0" ixz="0" iyy="0.000109384" iyz="0" izz="0.000109384"/>
     </inertial>
+    <collision>
+      <origin xyz="0.0475 0 0" rpy="0 1.570796 0"/>
+      <geometry><cylinder radius="0.018" length="0.075"/></geometry>
+    </collision>
   </link>
   <link name="right_shoulder_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="3.49714e-05" ixy="0" ixz="0" iyy="3.49714e-05" iyz="0" izz="2.12571e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.02"/></geometry>
+    </collision>
   </link>
   <link name="right_upper_arm_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.0535 0 -0.002" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="2.30327e-05" ixy="0" ixz="-5.12492e-06" iyy="0.000121687" iyz="0" izz="0.000121421"/>
     </inertial>
+    <collision>
+      <origin xyz="-0.0535 0 -0.002" rpy="0 -1.622698 0"/>
+      <geometry><cylinder radius="0.02" length="0.0771038"/></geometry>
+    </collision>
   </link>
   <link name="right_forearm_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.0475 0 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="1.84975e-05" ixy="0" ixz="0" iyy="0.000109384" iyz="0" izz="0.000109384"/>
     </inertial>
+    <collision>
+      <origin xyz="-0.0475 0 0" rpy="0 -1.570796 0"/>
+      <geometry><cylinder radius="0.018" length="0.075"/></geometry>
+    </collision>
   </link>
   <link name="left_hip_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0.01 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="3.01011e-05" ixy="0" ixz="0" iyy="1.73193e-05" iyz="0" izz="3.01011e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0.01 0" rpy="-1.570796 0 0"/>
+      <geometry><cylinder radius="0.018" length="0.02"/></geometry>
+    </collision>
   </link>
   <link name="left_hip_roll_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="4.0112e-05" ixy="0" ixz="0" iyy="4.0112e-05" iyz="0" izz="1.7712e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.018" length="0.03"/></geometry>
+    </collision>
   </link>
   <link name="left_thigh_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.001 -0.08 0.002" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="0.000257347" ixy="3.68717e-06" ixz="-1.22906e-07" iyy="3.61777e-05" iyz="7.37435e-06" izz="0.000257162"/>
     </inertial>
+    <collision>
+      <origin xyz="0.001 -0.08 0.002" rpy="1.533546 0.4636476 0"/>
+      <geometry><cylinder radius="0.025" length="0.120083"/></geometry>
+    </collision>
   </link>
   <link name="left_shin_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 -0.08 -0.005" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="0.000241384" ixy="0" ixz="0" iyy="2.93746e-05" iyz="-1.76675e-05" izz="0.000239912"/>
     </inertial>
+    <collision>
+      <origin xyz="0 -0.08 -0.005" rpy="1.487655 3.141593 0"/>
+      <geometry><cylinder radius="0.022" length="0.120416"/></geometry>
+    </collision>
   </link>
   <link name="left_ankle_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0.005 0.005" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="4.0112e-05" ixy="0" ixz="0" iyy="4.0112e-05" iyz="0" izz="1.7712e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0.005 0.005" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.018" length="0.03"/></geometry>
+    </collision>
   </link>
   <link name="left_foot_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 -0.012 0.02" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="6.336e-05" ixy="0" ixz="0" iyy="6.336e-05" iyz="0" izz="5.7931e-06"/>
     </inertial>
+    <collision>
+      <origin xyz="0 -0.012 0.02" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.064"/></geometry>
+    </collision>
   </link>
   <link name="right_hip_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0.01 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="3.01011e-05" ixy="0" ixz="0" iyy="1.73193e-05" iyz="0" izz="3.01011e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0.01 0" rpy="-1.570796 0 0"/>
+      <geometry><cylinder radius="0.018" length="0.02"/></geometry>
+    </collision>
   </link>
   <link name="right_hip_roll_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="4.0112e-05" ixy="0" ixz="0" iyy="4.0112e-05" iyz="0" izz="1.7712e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.018" length="0.03"/></geometry>
+    </collision>
   </link>
   <link name="right_thigh_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.001 -0.08 0.002" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="0.000257347" ixy="-3.68717e-06" ixz="1.22906e-07" iyy="3.61777e-05" iyz="7.37435e-06" izz="0.000257162"/>
     </inertial>
+    <collision>
+      <origin xyz="-0.001 -0.08 0.002" rpy="1.533546 -0.4636476 0"/>
+      <geometry><cylinder radius="0.025" length="0.120083"/></geometry>
+    </collision>
   </link>
   <link name="right_shin_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 -0.08 -0.005" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="0.000241384" ixy="0" ixz="0" iyy="2.93746e-05" iyz="-1.76675e-05" izz="0.000239912"/>
     </inertial>
+    <collision>
+      <origin xyz="0 -0.08 -0.005" rpy="1.487655 3.141593 0"/>
+      <geometry><cylinder radius="0.022" length="0.120416"/></geometry>
+    </collision>
   </link>
   <link name="right_ankle_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0.005 0.005" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="4.0112e-05" ixy="0" ixz="0" iyy="4.0112e-05" iyz="0" izz="1.7712e-05"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0.005 0.005" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.018" length="0.03"/></geometry>
+    </collision>
   </link>
   <link name="right_foot_link">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0 -0.012 0.02" rpy="0 0 0"/>
       <mass value="0.12"/>
-      <inertia ixx="4.32e-05" ixy="0" ixz="0" iyy="4.32e-05" iyz="0" izz="4.32e-05"/>
+      <inertia ixx="6.336e-05" ixy="0" ixz="0" iyy="6.336e-05" iyz="0" izz="5.7931e-06"/>
     </inertial>
+    <collision>
+      <origin xyz="0 -0.012 0.02" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.01" length="0.064"/></geometry>
+    </collision>
   </link>
   <link name="camera_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.02"/>
-      <inertia ixx="7.2e-06" ixy="0" ixz="0" iyy="7.2e-06" iyz="0" izz="7.2e-06"/>
+      <inertia ixx="8e-07" ixy="0" ixz="0" iyy="8e-07" iyz="0" izz="8e-07"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.01"/></geometry>
+    </collision>
   </link>
   <link name="left_hand_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.08e-05" ixy="0" ixz="0" iyy="1.08e-05" iyz="0" izz="1.08e-05"/>
+      <inertia ixx="4.8e-06" ixy="0" ixz="0" iyy="4.8e-06" iyz="0" izz="4.8e-06"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
   </link>
   <link name="left_toe_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.08e-05" ixy="0" ixz="0" iyy="1.08e-05" iyz="0" izz="1.08e-05"/>
+      <inertia ixx="7.68e-07" ixy="0" ixz="0" iyy="7.68e-07" iyz="0" izz="7.68e-07"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.008"/></geometry>
+    </collision>
   </link>
   <link name="right_hand_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.08e-05" ixy="0" ixz="0" iyy="1.08e-05" iyz="0" izz="1.08e-05"/>
+      <inertia ixx="4.8e-06" ixy="0" ixz="0" iyy="4.8e-06" iyz="0" izz="4.8e-06"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.02"/></geometry>
+    </collision>
   </link>
   <link name="right_toe_link">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.08e-05" ixy="0" ixz="0" iyy="1.08e-05" iyz="0" izz="1.08e-05"/>
+      <inertia ixx="7.68e-07" ixy="0" ixz="0" iyy="7.68e-07" iyz="0" izz="7.68e-07"/>
     </inertial>
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.008"/></geometry>
+    </collision>
   </link>
   <joint name="head_pan" type="revolute">
     <parent link="base_link"/>

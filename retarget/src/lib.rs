@@ -10,6 +10,7 @@
 //! It never prints and never exits: every failure is a typed error carrying the file
 //! and field it concerns, for the binary to show once.
 
+pub mod body;
 pub mod bvh;
 pub mod error;
 pub mod fk;
@@ -25,6 +26,7 @@ pub mod rotation;
 pub mod skeleton;
 pub mod urdf;
 
+pub use body::{Actuator, BodyLink, BodyModel, Capsule, Sole, Support};
 pub use error::MotionError;
 pub use fk::{forward_kinematics, forward_kinematics_motion, FkFrame};
 pub use motion::{Motion, Pose, FPS, FRAME_DIMS};

@@ -19,6 +19,7 @@
 //!   rotating about `axis` (its own frame). The base link is the robot's trunk, Y-up,
 //!   facing +Z, left = +X, like the SMPL body.
 
+use crate::body::{BodyModel, Support};
 use crate::rig_error::RigError;
 use crate::skeleton::Joint;
 use glam::{Mat3, Vec3};
@@ -448,6 +449,11 @@ pub struct Rig {
     pub source: PathBuf,
     /// The URDF the geometry came from, if any.
     pub urdf: Option<PathBuf>,
+    /// Whether the rig stands on its soles or is fixed to a stand.
+    pub support: Support,
+    /// The physical body (masses, collision capsules, soles, servo torque), when the rig
+    /// file gives one.
+    pub body: Option<BodyModel>,
 }
 
 impl Default for Rig {
@@ -464,6 +470,8 @@ impl Default for Rig {
             poses,
             source: PathBuf::from("<in-memory>"),
             urdf: None,
+            support: Support::Mounted,
+            body: None,
         }
     }
 }
@@ -472,6 +480,18 @@ impl Rig {
     /// The servo called `name`, with its index.
     pub fn servo_by_name(&self, name: &str) -> Option<(usize, &Servo)> {
         self.servos.iter().enumerate().find(|(_, s)| s.name == name)
+    }
+
+    /// The rig's body model, or an error saying the rig file gives none (a physics
+    /// simulation, balance or self-collision check needs it).
+    pub fn require_body(&self) -> Result<&BodyModel, RigError> {
+        self.body.as_ref().ok_or_else(|| {
+            RigError::field(
+                &self.source,
+                "body",
+                "the rig has no body (URDF <inertial>/<collision>, or mass_kg and capsules per link)",
+            )
+        })
     }
 
     /// The rest pose (degrees per servo; all zeros unless the file gives one).
@@ -683,7 +703,28 @@ impl Rig {
                 "the servos' parents form a loop",
             ));
         }
-        self.validate_limb_groups()
+        self.validate_limb_groups()?;
+        self.validate_body()
+    }
+
+    /// The body model's own checks, and that a standing rig has a body with soles.
+    fn validate_body(&self) -> Result<(), RigError> {
+        let path = self.urdf.as_deref().unwrap_or(self.source.as_path());
+        if let Some(b) = &self.body {
+            let parents: Vec<Option<usize>> =
+                self.servos.iter().map(|s| s.geometry.parent).collect();
+            b.validate(&parents, path)?;
+        }
+        if self.support == Support::Standing
+            && self.body.as_ref().is_none_or(|b| b.soles.is_empty())
+        {
+            return Err(RigError::field(
+                &self.source,
+                "support",
+                "a standing rig needs a body (masses, geometry) and at least one [[sole]]",
+            ));
+        }
+        Ok(())
     }
 
     /// Servo indices driving each limb, outermost first.

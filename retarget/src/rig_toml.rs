@@ -28,13 +28,34 @@
 //! axis = [0, 0, 1]
 //! tip_xyz = [0.2, 0, 0]             # end of the limb, in this servo's frame
 //! # with a URDF: joint = "l_sho_roll" (default: the servo name)
+//! # the body, without a URDF (with one, from its <inertial>/<collision>):
+//! mass_kg = 0.12
+//! com_xyz = [0.1, 0, 0]             # default: the capsules' centroid
+//! capsules = [{ from = [0.02, 0, 0], to = [0.18, 0, 0], radius = 0.02 }]
+//! stall_torque_nm = 1.4             # the servo's motor (default: [defaults], or the
+//! no_load_rpm = 57                  # datasheet of a known model, e.g. XL430-W250)
+//! ```
+//!
+//! The body (rig-wide):
+//! ```toml
+//! support = "standing"              # or "mounted" (the default): base fixed to a stand
+//! [base]                            # the trunk, without a URDF: mass_kg, com_xyz, capsules
+//! mass_kg = 0.5
+//! [[sole]]                          # standing rigs: a flat sole under a foot servo's link
+//! servo = "left_ankle_roll"
+//! heel_m = 0.025                    # behind the ankle axis
+//! toe_m = 0.065                     # ahead of it
+//! width_m = 0.05
+//! below_m = 0.024                   # the sole's bottom under the ankle axis
+//! # ankle_xyz = [0, 0, 0]           # a point on the ankle axis in the link frame
 //! ```
 //!
 //! PWM servos: `controller = { type = "pwm", kind = "maestro", channel = 3, us_per_deg = 10, center_us = 1500 }`.
 
+use crate::body::{capsule_mass_properties, Actuator, BodyLink, BodyModel, Capsule, Sole, Support};
 use crate::rig::{
-    mat3_from_rpy, smpl_joint_index, Controller, Drive, FaultPolicy, JointGeometry, Limb,
-    LimbVector, PwmKind, Rig, Servo,
+    mat3_from_rpy, servo_label, smpl_joint_index, Controller, Drive, FaultPolicy, JointGeometry,
+    Limb, LimbVector, PwmKind, Rig, Servo,
 };
 use crate::rig_error::{line_col, RigError};
 use crate::skeleton::Joint;
@@ -57,6 +78,43 @@ struct RigToml {
     poses: BTreeMap<String, Vec<f32>>,
     #[serde(rename = "servo", default)]
     servos: Vec<ServoToml>,
+    support: Option<String>,
+    base: Option<LinkBodyToml>,
+    #[serde(rename = "sole", default)]
+    soles: Vec<SoleToml>,
+}
+
+#[derive(Debug, Default, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LinkBodyToml {
+    mass_kg: Option<f32>,
+    com_xyz: Option<[f32; 3]>,
+    capsules: Option<Vec<CapsuleToml>>,
+}
+
+impl LinkBodyToml {
+    fn is_given(&self) -> bool {
+        self.mass_kg.is_some() || self.com_xyz.is_some() || self.capsules.is_some()
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CapsuleToml {
+    from: [f32; 3],
+    to: [f32; 3],
+    radius: f32,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SoleToml {
+    servo: String,
+    heel_m: f32,
+    toe_m: f32,
+    width_m: f32,
+    below_m: f32,
+    ankle_xyz: Option<[f32; 3]>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -65,6 +123,8 @@ struct DefaultsToml {
     controller: Option<ControllerToml>,
     max_vel_deg_s: Option<f32>,
     max_acc_deg_s2: Option<f32>,
+    stall_torque_nm: Option<f32>,
+    no_load_rpm: Option<f32>,
 }
 
 #[derive(Debug, Default, Clone, Deserialize)]
@@ -127,6 +187,11 @@ struct ServoToml {
     axis: Option<[f32; 3]>,
     tip_xyz: Option<[f32; 3]>,
     joint: Option<String>,
+    mass_kg: Option<f32>,
+    com_xyz: Option<[f32; 3]>,
+    capsules: Option<Vec<CapsuleToml>>,
+    stall_torque_nm: Option<f32>,
+    no_load_rpm: Option<f32>,
 }
 
 fn parse_axis_name(s: &str) -> Option<Vec3> {
@@ -274,6 +339,71 @@ fn build_drive(d: Option<DriveToml>, path: &Path, label: &str) -> Result<Drive, 
     }
 }
 
+/// The body of a rig without a URDF: `[base]` and each servo's `mass_kg`, `com_xyz`,
+/// `capsules`; `None` when none is given, an error when only some links have a mass.
+fn toml_body(
+    base: &LinkBodyToml,
+    servos: &[Servo],
+    bodies: &[LinkBodyToml],
+    path: &Path,
+) -> Result<Option<BodyModel>, RigError> {
+    if !base.is_given() && !bodies.iter().any(LinkBodyToml::is_given) {
+        return Ok(None);
+    }
+    let parts = std::iter::once(("base".to_string(), None, base)).chain(
+        servos
+            .iter()
+            .enumerate()
+            .zip(bodies)
+            .map(|((i, s), b)| (servo_label(s), Some(i), b)),
+    );
+    let mut links = Vec::with_capacity(servos.len() + 1);
+    for (label, servo, b) in parts {
+        let f = |name: &str| format!("{label}.{name}");
+        let mass_kg = b.mass_kg.ok_or_else(|| {
+            RigError::field(
+                path,
+                f("mass_kg"),
+                "missing (the rig gives a body, so every link, [base] included, needs a mass)",
+            )
+        })?;
+        let capsules: Vec<Capsule> = b
+            .capsules
+            .iter()
+            .flatten()
+            .map(|c| Capsule {
+                a: Vec3::from(c.from),
+                b: Vec3::from(c.to),
+                radius: c.radius,
+            })
+            .collect();
+        let (com, inertia) = capsule_mass_properties(mass_kg, &capsules, b.com_xyz.map(Vec3::from));
+        let (name, parent, origin_in_parent) = match servo {
+            None => ("base".to_string(), None, Vec3::ZERO),
+            Some(i) => (
+                servos[i].name.clone(),
+                Some(servos[i].geometry.parent.map_or(0, |p| p + 1)),
+                servos[i].geometry.origin_xyz,
+            ),
+        };
+        links.push(BodyLink {
+            name,
+            servo,
+            parent,
+            mass_kg,
+            com,
+            inertia,
+            capsules,
+            actuator: None,
+            origin_in_parent,
+        });
+    }
+    Ok(Some(BodyModel {
+        links,
+        soles: Vec::new(),
+    }))
+}
+
 /// Reads the URDF a rig TOML names (`urdf = "…"`, as written): its text and the path it
 /// is known by in messages.
 pub(crate) type UrdfReader<'a> = &'a dyn Fn(&str) -> Result<(String, PathBuf), RigError>;
@@ -337,8 +467,16 @@ pub(crate) fn parse_rig_toml(
 
     let defaults_ctrl = raw.defaults.controller.clone().unwrap_or_default();
     let names: Vec<String> = raw.servos.iter().map(|s| s.name.clone()).collect();
+    let mut servo_bodies = Vec::with_capacity(raw.servos.len());
+    let mut actuators = Vec::with_capacity(raw.servos.len());
     let mut servos = Vec::with_capacity(raw.servos.len());
-    for (k, s) in raw.servos.into_iter().enumerate() {
+    for (k, mut s) in raw.servos.into_iter().enumerate() {
+        servo_bodies.push(LinkBodyToml {
+            mass_kg: s.mass_kg,
+            com_xyz: s.com_xyz,
+            capsules: s.capsules.take(),
+        });
+        actuators.push((s.stall_torque_nm, s.no_load_rpm));
         let label = format!("servo \"{}\" (id {})", s.name, s.id);
         let f = |name: &str| format!("{label}.{name}");
         let controller = build_controller(
@@ -532,6 +670,96 @@ pub(crate) fn parse_rig_toml(
         });
     }
 
+    let support = match raw.support.as_deref() {
+        None | Some("mounted") => Support::Mounted,
+        Some("standing") => Support::Standing,
+        Some(o) => {
+            return Err(RigError::field(
+                path,
+                "support",
+                format!("unknown support `{o}` (expected standing or mounted)"),
+            ))
+        }
+    };
+    let base_body = raw.base.unwrap_or_default();
+    let mut body = match &urdf {
+        Some((u, upath)) => {
+            let given = std::iter::once(("base".to_string(), &base_body))
+                .chain(
+                    servos
+                        .iter()
+                        .zip(&servo_bodies)
+                        .map(|(s, b)| (servo_label(s), b)),
+                )
+                .find(|(_, b)| b.is_given());
+            if let Some((label, _)) = given {
+                return Err(RigError::field(
+                    path,
+                    format!("{label}.mass_kg"),
+                    format!(
+                        "the body comes from the URDF {} (<inertial>, <collision>); remove it here",
+                        upath.display()
+                    ),
+                ));
+            }
+            let names: Vec<&str> = urdf_names.iter().map(String::as_str).collect();
+            let geoms: Vec<JointGeometry> = servos.iter().map(|s| s.geometry.clone()).collect();
+            u.body_model(&names, &geoms)
+        }
+        None => toml_body(&base_body, &servos, &servo_bodies, path)?,
+    };
+    if let Some(b) = body.as_mut() {
+        for (k, s) in servos.iter().enumerate() {
+            let (torque, rpm) = actuators[k];
+            let model_default = match &s.controller {
+                Controller::Dynamixel { model, .. } => Actuator::for_model(model),
+                Controller::Pwm { .. } => None,
+            };
+            let torque = torque.or(raw.defaults.stall_torque_nm);
+            let rpm = rpm.or(raw.defaults.no_load_rpm);
+            let actuator = match (torque, rpm) {
+                (Some(t), Some(r)) => Some(Actuator {
+                    stall_torque_nm: t,
+                    no_load_speed_deg_s: r * 6.0,
+                }),
+                (None, None) => model_default,
+                (Some(t), None) => model_default.map(|a| Actuator {
+                    stall_torque_nm: t,
+                    ..a
+                }),
+                (None, Some(r)) => model_default.map(|a| Actuator {
+                    no_load_speed_deg_s: r * 6.0,
+                    ..a
+                }),
+            };
+            if let Some(l) = b.links.get_mut(BodyModel::link_of_servo(k)) {
+                l.actuator = actuator;
+                l.name = s.name.clone();
+            }
+        }
+    }
+    for (k, sole) in raw.soles.into_iter().enumerate() {
+        let f = |name: &str| format!("sole[{k}].{name}");
+        let Some(b) = body.as_mut() else {
+            return Err(RigError::field(
+                path,
+                f("servo"),
+                "a sole needs the rig's body (URDF <inertial>s, or mass_kg per link)",
+            ));
+        };
+        let i = names.iter().position(|n| *n == sole.servo).ok_or_else(|| {
+            RigError::field(path, f("servo"), format!("no servo named `{}`", sole.servo))
+        })?;
+        b.soles.push(Sole {
+            link: BodyModel::link_of_servo(i),
+            ankle: sole.ankle_xyz.map_or(Vec3::ZERO, Vec3::from),
+            heel_m: sole.heel_m,
+            toe_m: sole.toe_m,
+            width_m: sole.width_m,
+            below_m: sole.below_m,
+        });
+    }
+
     let n = servos.len();
     let mut poses = raw.poses;
     poses
@@ -545,6 +773,8 @@ pub(crate) fn parse_rig_toml(
         poses,
         source: origin.to_path_buf(),
         urdf: urdf.map(|(_, p)| p),
+        support,
+        body,
     };
     rig.validate(true)?;
     Ok(rig)

@@ -9,10 +9,19 @@
 //! Units: URDF lengths are metres and angles radians; limits are converted to degrees in
 //! `f64` before rounding to `f32`, so `lower="-1.5708"` becomes exactly
 //! `(-1.5708f64).to_degrees() as f32`.
+//!
+//! Bodies ([`Urdf::body_model`]): each link's `<inertial>` (origin, mass, inertia) and
+//! `<collision>` elements. mathdance's collision convention: a `<cylinder radius length>`
+//! is read as a **capsule** whose segment is the cylinder's axis (the local Z of the
+//! collision's `<origin>`, `length` long, centred on it), with hemispherical caps of the
+//! same radius; a `<sphere radius>` is a capsule of zero length. Boxes and meshes are
+//! ignored (logged): the capsule is what the self-collision check and the physics
+//! simulation use, and a cylinder is what other URDF tools draw for it.
 
+use crate::body::{capsule_mass_properties, BodyLink, BodyModel, Capsule, MassAccumulator};
 use crate::rig::{mat3_from_rpy, Controller, Drive, FaultPolicy, JointGeometry, Rig, Servo};
 use crate::rig_error::RigError;
-use glam::Vec3;
+use glam::{Mat3, Vec3};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
@@ -73,6 +82,27 @@ pub struct UrdfJoint {
     pub line: usize,
 }
 
+/// A link's `<inertial>`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UrdfInertial {
+    /// Mass (kg).
+    pub mass_kg: f32,
+    /// Centre of mass in the link frame (`<origin xyz>`).
+    pub com: Vec3,
+    /// Inertia about the centre of mass in the link frame's axes (the `<inertia>`
+    /// rotated by the `<origin rpy>`).
+    pub inertia: Mat3,
+}
+
+/// What a link carries besides its name: mass and collision geometry.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct UrdfLinkBody {
+    /// `<inertial>`, when given.
+    pub inertial: Option<UrdfInertial>,
+    /// `<collision>` cylinders and spheres as capsules (link frame).
+    pub capsules: Vec<Capsule>,
+}
+
 /// A parsed URDF robot.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Urdf {
@@ -80,6 +110,8 @@ pub struct Urdf {
     pub name: String,
     /// Link names in document order.
     pub links: Vec<String>,
+    /// Each link's inertial and collision geometry, by link name.
+    pub link_bodies: BTreeMap<String, UrdfLinkBody>,
     /// Joints in document order.
     pub joints: Vec<UrdfJoint>,
 }
@@ -104,6 +136,12 @@ fn parse_vec3(s: &str) -> Option<Vec3> {
     }
 }
 
+/// The first child element of `n` called `tag`.
+fn child_element<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Node<'a, 'i>> {
+    n.children()
+        .find(|c| c.is_element() && c.tag_name().name() == tag)
+}
+
 impl Urdf {
     /// Parse URDF text; `origin` names the file in errors.
     pub fn parse(text: &str, origin: &Path) -> Result<Urdf, RigError> {
@@ -123,6 +161,7 @@ impl Urdf {
         }
         let name = robot.attribute("name").unwrap_or("robot").to_string();
         let mut links = Vec::new();
+        let mut link_bodies = BTreeMap::new();
         let mut joints = Vec::new();
         for node in robot.children().filter(|n| n.is_element()) {
             match node.tag_name().name() {
@@ -138,6 +177,10 @@ impl Urdf {
                         ));
                     }
                     links.push(n.to_string());
+                    link_bodies.insert(
+                        n.to_string(),
+                        Self::parse_link_body(node, n, &line_of, origin)?,
+                    );
                 }
                 "joint" => joints.push(Self::parse_joint(node, line_of(node), origin)?),
                 _ => {}
@@ -146,10 +189,139 @@ impl Urdf {
         let urdf = Urdf {
             name,
             links,
+            link_bodies,
             joints,
         };
         urdf.check_tree(origin)?;
         Ok(urdf)
+    }
+
+    /// A link's `<inertial>` and `<collision>` children.
+    fn parse_link_body(
+        node: roxmltree::Node,
+        link: &str,
+        line_of: &dyn Fn(roxmltree::Node) -> usize,
+        origin: &Path,
+    ) -> Result<UrdfLinkBody, RigError> {
+        let child = child_element;
+        let num = |n: roxmltree::Node, attr: &str| -> Result<f32, RigError> {
+            let s = n.attribute(attr).ok_or_else(|| {
+                urdf_err(
+                    origin,
+                    line_of(n),
+                    format!("link `{link}`: <{}> without `{attr}`", n.tag_name().name()),
+                )
+            })?;
+            s.trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    urdf_err(
+                        origin,
+                        line_of(n),
+                        format!(
+                            "link `{link}`: <{} {attr}=\"{s}\"> is not a finite number",
+                            n.tag_name().name()
+                        ),
+                    )
+                })
+        };
+        let pose = |n: roxmltree::Node| -> Result<(Vec3, Mat3), RigError> {
+            match child(n, "origin") {
+                None => Ok((Vec3::ZERO, Mat3::IDENTITY)),
+                Some(o) => {
+                    let v = |attr: &str| -> Result<Vec3, RigError> {
+                        match o.attribute(attr) {
+                            None => Ok(Vec3::ZERO),
+                            Some(s) => parse_vec3(s).ok_or_else(|| {
+                                urdf_err(
+                                    origin,
+                                    line_of(o),
+                                    format!("link `{link}`: <origin {attr}=\"{s}\"> is not three finite numbers"),
+                                )
+                            }),
+                        }
+                    };
+                    Ok((v("xyz")?, mat3_from_rpy(v("rpy")?)))
+                }
+            }
+        };
+        let mut body = UrdfLinkBody::default();
+        if let Some(inertial) = child(node, "inertial") {
+            let (com, rot) = pose(inertial)?;
+            let mass = child(inertial, "mass").ok_or_else(|| {
+                urdf_err(
+                    origin,
+                    line_of(inertial),
+                    format!("link `{link}`: <inertial> without <mass>"),
+                )
+            })?;
+            let mass_kg = num(mass, "value")?;
+            let inertia = match child(inertial, "inertia") {
+                None => Mat3::ZERO,
+                Some(i) => {
+                    let g = |a: &str| -> Result<f32, RigError> {
+                        if i.attribute(a).is_some() {
+                            num(i, a)
+                        } else {
+                            Ok(0.0)
+                        }
+                    };
+                    let (xx, xy, xz, yy, yz, zz) = (
+                        g("ixx")?,
+                        g("ixy")?,
+                        g("ixz")?,
+                        g("iyy")?,
+                        g("iyz")?,
+                        g("izz")?,
+                    );
+                    let m = Mat3::from_cols(
+                        Vec3::new(xx, xy, xz),
+                        Vec3::new(xy, yy, yz),
+                        Vec3::new(xz, yz, zz),
+                    );
+                    rot * m * rot.transpose()
+                }
+            };
+            body.inertial = Some(UrdfInertial {
+                mass_kg,
+                com,
+                inertia,
+            });
+        }
+        for col in node
+            .children()
+            .filter(|c| c.is_element() && c.tag_name().name() == "collision")
+        {
+            let (xyz, rot) = pose(col)?;
+            let Some(shape) =
+                child(col, "geometry").and_then(|g| g.children().find(|c| c.is_element()))
+            else {
+                continue;
+            };
+            match shape.tag_name().name() {
+                "cylinder" => {
+                    let half = rot * Vec3::Z * (num(shape, "length")? / 2.0);
+                    body.capsules.push(Capsule {
+                        a: xyz - half,
+                        b: xyz + half,
+                        radius: num(shape, "radius")?,
+                    });
+                }
+                "sphere" => body.capsules.push(Capsule {
+                    a: xyz,
+                    b: xyz,
+                    radius: num(shape, "radius")?,
+                }),
+                other => tracing::warn!(
+                    "{}:{}: link `{link}`: <{other}> collision ignored (mathdance reads cylinders as capsules, and spheres)",
+                    origin.display(),
+                    line_of(shape)
+                ),
+            }
+        }
+        Ok(body)
     }
 
     fn parse_joint(
@@ -383,6 +555,108 @@ impl Urdf {
             .collect()
     }
 
+    /// The body of a rig whose servos are `servo_joints` (with their geometry from
+    /// [`Urdf::servo_geometry`]): link 0 is the root link, link `k + 1` servo `k`'s child
+    /// link, and every other link is merged into the body it hangs off (through fixed or
+    /// unlisted joints, composed at their zero), its mass, centre of mass, inertia and
+    /// capsules moved into that body's frame. `None` when no link has an `<inertial>`.
+    /// A link without an `<inertial>` adds no mass; a link without `<inertia>` gets the
+    /// inertia of its capsules (or of a 1 cm sphere) at its mass.
+    pub fn body_model(
+        &self,
+        servo_joints: &[&str],
+        geometry: &[JointGeometry],
+    ) -> Option<BodyModel> {
+        if self.link_bodies.values().all(|b| b.inertial.is_none()) {
+            return None;
+        }
+        let by_child: HashMap<&str, &UrdfJoint> =
+            self.joints.iter().map(|j| (j.child.as_str(), j)).collect();
+        let n = servo_joints.len() + 1;
+        let mut acc = vec![MassAccumulator::default(); n];
+        let mut capsules: Vec<Vec<Capsule>> = vec![Vec::new(); n];
+        for link in &self.links {
+            // Walk up to the nearest servo joint (body k + 1) or the root (body 0),
+            // composing the link's pose in that body's frame.
+            let mut rot = Mat3::IDENTITY;
+            let mut xyz = Vec3::ZERO;
+            let mut cur = link.as_str();
+            let mut body = 0;
+            let mut steps = 0;
+            while let Some(j) = by_child.get(cur) {
+                if let Some(k) = servo_joints.iter().position(|&s| s == j.name) {
+                    body = k + 1;
+                    break;
+                }
+                let prot = mat3_from_rpy(j.origin_rpy);
+                xyz = j.origin_xyz + prot * xyz;
+                rot = prot * rot;
+                cur = &j.parent;
+                steps += 1;
+                if steps > self.joints.len() {
+                    break; // a loop: check_tree rejected it already
+                }
+            }
+            let Some(lb) = self.link_bodies.get(link) else {
+                continue;
+            };
+            let moved: Vec<Capsule> = lb
+                .capsules
+                .iter()
+                .map(|c| Capsule {
+                    a: xyz + rot * c.a,
+                    b: xyz + rot * c.b,
+                    radius: c.radius,
+                })
+                .collect();
+            if let Some(i) = lb.inertial {
+                let inertia = if i.inertia == Mat3::ZERO {
+                    capsule_mass_properties(i.mass_kg, &lb.capsules, Some(i.com)).1
+                } else {
+                    i.inertia
+                };
+                acc[body].add(
+                    i.mass_kg,
+                    xyz + rot * i.com,
+                    rot * inertia * rot.transpose(),
+                );
+            }
+            capsules[body].extend(moved);
+        }
+        let links = (0..n)
+            .map(|b| {
+                let (mass_kg, com, inertia) = acc[b].finish();
+                let (name, servo, parent, origin_in_parent) = match b {
+                    0 => ("base".to_string(), None, None, Vec3::ZERO),
+                    _ => {
+                        let g = geometry.get(b - 1);
+                        (
+                            servo_joints[b - 1].to_string(),
+                            Some(b - 1),
+                            Some(g.and_then(|g| g.parent).map_or(0, |p| p + 1)),
+                            g.map_or(Vec3::ZERO, |g| g.origin_xyz),
+                        )
+                    }
+                };
+                BodyLink {
+                    name,
+                    servo,
+                    parent,
+                    mass_kg,
+                    com,
+                    inertia,
+                    capsules: std::mem::take(&mut capsules[b]),
+                    actuator: None,
+                    origin_in_parent,
+                }
+            })
+            .collect();
+        Some(BodyModel {
+            links,
+            soles: Vec::new(),
+        })
+    }
+
     /// A rig with one servo per independent revolute joint: ids 1, 2, … in document
     /// order, limits from `<limit>` in degrees, velocity from `velocity` (rad/s → deg/s),
     /// acceleration [`BARE_URDF_ACC_PER_VEL`] × velocity, a generic 4096-tick Dynamixel
@@ -405,6 +679,11 @@ impl Urdf {
         }
         let names: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
         let geometry = self.servo_geometry(&names);
+        let geoms: Vec<JointGeometry> = geometry
+            .iter()
+            .map(|g| g.clone().unwrap_or_default())
+            .collect();
+        let body = self.body_model(&names, &geoms);
         let mut servos = Vec::with_capacity(joints.len());
         for (k, (j, g)) in joints.iter().zip(geometry).enumerate() {
             // Revolute joints always carry a limit (checked while parsing).
@@ -444,6 +723,8 @@ impl Urdf {
             poses,
             source: origin.to_path_buf(),
             urdf: Some(origin.to_path_buf()),
+            support: crate::body::Support::Mounted,
+            body,
         };
         rig.validate(false)?;
         Ok(rig)

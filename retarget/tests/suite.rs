@@ -10,6 +10,7 @@ mod motion_io;
 mod motion_io_fuzz;
 mod retarget_bvh;
 mod retarget_mapping;
+mod rig_body;
 mod rig_config;
 mod rig_limits_props;
 mod rotation_props;

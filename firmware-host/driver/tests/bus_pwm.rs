@@ -39,6 +39,7 @@ fn pwm_rig(kind: PwmKind, channels: &[u8]) -> Rig {
         poses: [("rest".to_string(), vec![0.0; channels.len()])].into(),
         source: PathBuf::from("<test>"),
         urdf: None,
+        ..Rig::default()
     }
 }
 

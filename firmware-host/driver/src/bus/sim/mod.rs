@@ -48,6 +48,7 @@ pub fn xl430_rig(n: usize) -> Rig {
         poses,
         source: std::path::PathBuf::from(format!("<built-in xl430x{n}>")),
         urdf: None,
+        ..Rig::default()
     }
 }
 
