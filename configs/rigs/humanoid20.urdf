@@ -272,11 +272,11 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="7.68e-07" ixy="0" ixz="0" iyy="7.68e-07" iyz="0" izz="7.68e-07"/>
+      <inertia ixx="1.08e-07" ixy="0" ixz="0" iyy="1.08e-07" iyz="0" izz="1.08e-07"/>
     </inertial>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.008"/></geometry>
+      <geometry><sphere radius="0.003"/></geometry>
     </collision>
   </link>
   <link name="right_hand_link">
@@ -294,11 +294,11 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="7.68e-07" ixy="0" ixz="0" iyy="7.68e-07" iyz="0" izz="7.68e-07"/>
+      <inertia ixx="1.08e-07" ixy="0" ixz="0" iyy="1.08e-07" iyz="0" izz="1.08e-07"/>
     </inertial>
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.008"/></geometry>
+      <geometry><sphere radius="0.003"/></geometry>
     </collision>
   </link>
   <joint name="head_pan" type="revolute">

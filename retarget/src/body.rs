@@ -4,7 +4,8 @@
 //! Links are indexed like this everywhere: link 0 is the base link (the trunk), link
 //! `i + 1` is what servo `i` moves (its URDF child link, with every link hanging off it
 //! by fixed or unlisted joints merged in). A link's frame is its servo's frame after the
-//! servo's own rotation ([`crate::mapping::RigKinematics::forward`]), so everything here is
+//! servo's own rotation (`RigKinematics::forward` in the `mapping` module; its
+//! `link_poses` gives every link's world frame), so everything here is
 //! in that frame: Y up, facing +Z, left = +X at the zero pose, metres, kilograms.
 //!
 //! Where the numbers come from: a URDF's `<inertial>` and `<collision>` elements (see
@@ -13,10 +14,25 @@
 //! servos' torque from the TOML. Balance, self-collision and the physics-simulated rig all
 //! read this one model.
 
-use crate::mapping::RigKinematics;
 use crate::rig_error::RigError;
 use glam::{Mat3, Vec3};
 use std::path::Path;
+
+/// Forward kinematics of a rig's servos: what [`BodyModel::link_poses`] needs
+/// (implemented by `mapping::RigKinematics`; a trait so this module does not depend on
+/// the retargeting one).
+pub trait ServoFrames {
+    /// Every link's world rotation and origin, link 0 the base at (`base_rot`,
+    /// `base_pos`), link `i + 1` servo `i`'s, for `angles_deg`.
+    fn link_poses(
+        &self,
+        base_rot: Mat3,
+        base_pos: Vec3,
+        angles_deg: &[f32],
+        rot: &mut [Mat3],
+        pos: &mut [Vec3],
+    );
+}
 
 /// Whether a rig stands on the floor on its soles or is fixed to a stand.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -240,11 +256,12 @@ impl BodyModel {
     }
 
     /// Every link's rotation and origin in the world, for the base at
-    /// (`base_rot`, `base_pos`) and servo angles `angles_deg` (servo order, degrees).
+    /// (`base_rot`, `base_pos`) and servo angles `angles_deg` (servo order, degrees):
+    /// `kin` is the rig's `mapping::RigKinematics` (the same as its `link_poses`).
     /// `rot` and `pos` have one slot per link. Allocation-free.
     pub fn link_poses(
         &self,
-        kin: &RigKinematics,
+        kin: &impl ServoFrames,
         base_rot: Mat3,
         base_pos: Vec3,
         angles_deg: &[f32],
@@ -252,20 +269,11 @@ impl BodyModel {
         pos: &mut [Vec3],
     ) {
         let n = self.links.len().min(rot.len()).min(pos.len());
-        if n == 0 {
-            return;
-        }
-        rot[0] = base_rot;
-        pos[0] = base_pos;
-        kin.forward(angles_deg, &mut rot[1..n], &mut pos[1..n]);
-        for i in 1..n {
-            pos[i] = base_pos + base_rot * pos[i];
-            rot[i] = base_rot * rot[i];
-        }
+        kin.link_poses(base_rot, base_pos, angles_deg, &mut rot[..n], &mut pos[..n]);
     }
 
     /// The whole body's centre of mass in the world, from link poses of
-    /// [`BodyModel::link_poses`].
+    /// `RigKinematics::link_poses`.
     pub fn com_world(&self, rot: &[Mat3], pos: &[Vec3]) -> Vec3 {
         let mut sum = Vec3::ZERO;
         let mut m = 0.0;

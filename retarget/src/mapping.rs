@@ -128,10 +128,51 @@ impl RigKinematics {
         }
     }
 
+    /// Every body link's world rotation and origin (link 0 = the base at
+    /// (`base_rot`, `base_pos`), link `i + 1` = servo `i`'s link, as in
+    /// [`crate::body::BodyModel`]) for servo angles `angles_deg` (degrees, servo order).
+    /// `rot` and `pos` have one slot per link. Allocation-free.
+    pub fn link_poses(
+        &self,
+        base_rot: Mat3,
+        base_pos: Vec3,
+        angles_deg: &[f32],
+        rot: &mut [Mat3],
+        pos: &mut [Vec3],
+    ) {
+        let n = (self.order.len() + 1).min(rot.len()).min(pos.len());
+        if n == 0 {
+            return;
+        }
+        rot[0] = base_rot;
+        pos[0] = base_pos;
+        if n < self.order.len() + 1 {
+            return; // too few slots for the servos
+        }
+        self.forward(angles_deg, &mut rot[1..n], &mut pos[1..n]);
+        for i in 1..n {
+            pos[i] = base_pos + base_rot * pos[i];
+            rot[i] = base_rot * rot[i];
+        }
+    }
+
     /// Frame of servo `i`'s joint before its own rotation (parent frame · origin).
     fn joint_frame(&self, i: usize, rot: &[Mat3]) -> Mat3 {
         let pr = self.parent[i].map_or(Mat3::IDENTITY, |p| rot[p]);
         pr * self.origin_rot[i]
+    }
+}
+
+impl crate::body::ServoFrames for RigKinematics {
+    fn link_poses(
+        &self,
+        base_rot: Mat3,
+        base_pos: Vec3,
+        angles_deg: &[f32],
+        rot: &mut [Mat3],
+        pos: &mut [Vec3],
+    ) {
+        RigKinematics::link_poses(self, base_rot, base_pos, angles_deg, rot, pos);
     }
 }
 

@@ -88,8 +88,7 @@ fn humanoid20_stands_on_two_soles_as_specified() {
     let kin = RigKinematics::new(&rig);
     let n = body.links.len();
     let (mut rot, mut pos) = (vec![Mat3::IDENTITY; n], vec![Vec3::ZERO; n]);
-    body.link_poses(
-        &kin,
+    kin.link_poses(
         Mat3::IDENTITY,
         Vec3::ZERO,
         &rig.rest_pose_deg(),
@@ -173,8 +172,7 @@ fn collision_pairs_skip_neighbours_and_keep_limbs_apart() {
     let kin = RigKinematics::new(&rig);
     let n = body.links.len();
     let (mut rot, mut pos) = (vec![Mat3::IDENTITY; n], vec![Vec3::ZERO; n]);
-    body.link_poses(
-        &kin,
+    kin.link_poses(
         Mat3::IDENTITY,
         Vec3::ZERO,
         &rig.rest_pose_deg(),
@@ -326,4 +324,33 @@ fn urdf_body_errors_and_toml_overrides_are_caught() {
         e.contains("h.urdf:") && e.contains("<mass value=\"x\"> is not a finite number"),
         "{e}"
     );
+}
+
+#[test]
+fn at_rest_only_the_soles_reach_the_floor() {
+    let rig = humanoid();
+    let body = rig.body.as_ref().unwrap();
+    let kin = RigKinematics::new(&rig);
+    let n = body.links.len();
+    let (mut rot, mut pos) = (vec![Mat3::IDENTITY; n], vec![Vec3::ZERO; n]);
+    body.link_poses(
+        &kin,
+        Mat3::IDENTITY,
+        Vec3::ZERO,
+        &rig.rest_pose_deg(),
+        &mut rot,
+        &mut pos,
+    );
+    let sole = body.soles[0];
+    let floor = pos[sole.link].y + rot[sole.link].y_axis.y * (sole.ankle.y - sole.below_m);
+    for (k, l) in body.links.iter().enumerate() {
+        for c in &l.capsules {
+            let low = (pos[k] + rot[k] * c.a).y.min((pos[k] + rot[k] * c.b).y) - c.radius;
+            assert!(
+                low >= floor + 5e-4,
+                "{}: a capsule reaches {low}, the sole plane is {floor}",
+                l.name
+            );
+        }
+    }
 }

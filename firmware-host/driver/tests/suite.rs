@@ -2,6 +2,7 @@
 //! of one per file; see ARCHITECTURE.md, "Rules that hold").
 
 mod audio_playback;
+mod bus_physics;
 mod bus_pty;
 mod bus_pwm;
 mod bus_sim;

@@ -93,8 +93,8 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     std::env::set_var("RAYON_NUM_THREADS", args.threads.to_string());
     let spec = BusSpec::parse(&args.dance.bus)?;
     let file = args.input.as_deref().and_then(|i| i.strip_prefix("file:"));
-    if args.fast && (file.is_none() || !matches!(spec, BusSpec::Sim { .. })) {
-        bail!("--fast (simulated time) needs --input file:PATH and --bus sim");
+    if args.fast && (file.is_none() || !super::model_arg::simulated_bus(&spec)) {
+        bail!("--fast (simulated time) needs --input file:PATH and --bus sim or physics");
     }
     let rig = rig_or_default(args.dance.rig.as_deref())?;
     rig.check_retargetable()
@@ -226,6 +226,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "bus_errors": r.bus_errors,
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
+        "physics": super::model_arg::physics_json(r),
     });
     let summary_path = out_dir.join("summary.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)

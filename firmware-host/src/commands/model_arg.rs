@@ -271,8 +271,9 @@ pub struct DanceArgs {
     /// Rig file (`.toml`). Default: the embedded configs/rigs/humanoid20.toml.
     #[arg(long)]
     pub rig: Option<String>,
-    /// Bus spec: sim[@BAUD][+FAULTS] (in-process simulated servos), dxl:PORT[@BAUD],
-    /// sim:PATH[@BAUD], maestro:PORT, ssc32:PORT.
+    /// Bus spec: sim[@BAUD][+FAULTS] (in-process simulated servos), physics[@BAUD][+FAULTS]
+    /// (the same, moved by the rig simulated in a rigid-body engine: floor, gravity, falls),
+    /// dxl:PORT[@BAUD], sim:PATH[@BAUD], maestro:PORT, ssc32:PORT.
     #[arg(long, default_value = "sim")]
     pub bus: String,
     /// Model folder (tokenizer.toml, norm.json, tokenizer.safetensors, generator.toml,
@@ -309,5 +310,39 @@ impl AccentArgs {
     /// The beat warp's settings for this accent.
     pub fn warp_config(&self) -> anyhow::Result<model::beatlock::WarpConfig> {
         Ok(self.accent()?.apply(model::beatlock::WarpConfig::default()))
+    }
+}
+
+/// Whether a bus runs on the clock it is given (`sim`, `physics`), so `--fast` can use
+/// simulated time.
+pub fn simulated_bus(spec: &driver::bus::BusSpec) -> bool {
+    matches!(
+        spec,
+        driver::bus::BusSpec::Sim { .. } | driver::bus::BusSpec::Physics { .. }
+    )
+}
+
+/// The `physics` object of `summary.json` (`null` unless the bus simulated the rig's
+/// physics): whether and when it fell, and what it went through.
+pub fn physics_json(r: &driver::output::RunReport) -> serde_json::Value {
+    match &r.physics {
+        None => serde_json::Value::Null,
+        Some(p) => serde_json::json!({
+            "support": p.support,
+            "fell": p.fell,
+            "fell_at_s": p.fell_at_s,
+            "fall_tilt_deg": p.fall_tilt_deg,
+            "max_trunk_tilt_deg": p.max_trunk_tilt_deg,
+            "min_base_height_m": p.min_base_height_m,
+            "max_foot_slip_m": p.max_foot_slip_m,
+            "self_contact_substeps": p.self_contact_substeps,
+            "max_self_contacts": p.max_self_contacts,
+            "torque_saturation": p.torque_saturation,
+            "max_saturated_servos": p.max_saturated_servos,
+            "simulated_s": p.simulated_s,
+            "substeps": p.substeps,
+            "substep_s": p.substep_s,
+            "skipped_s": p.skipped_s,
+        }),
     }
 }

@@ -55,8 +55,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let spec = BusSpec::parse(&args.bus)?;
     let clock: Arc<dyn Clock> = if args.fast {
-        if !matches!(spec, BusSpec::Sim { .. }) {
-            bail!("--fast (simulated time) only works with --bus sim, not `{spec}`");
+        if !super::model_arg::simulated_bus(&spec) {
+            bail!("--fast (simulated time) only works with --bus sim or physics, not `{spec}`");
         }
         Arc::new(SimClock::new())
     } else {

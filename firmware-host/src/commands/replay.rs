@@ -10,7 +10,8 @@
 
 use super::control_arg::{summary_json, ControlArgs};
 use super::model_arg::{
-    end_reason, file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
+    end_reason, file_name, out_dir_or_new, parse_genre, physics_json, rig_or_default, show_result,
+    simulated_bus, DanceArgs,
 };
 use anyhow::{bail, Context as _};
 use driver::audio::Playback;
@@ -65,7 +66,8 @@ pub struct Args {
     /// Audio output device (id or name from `mathdance devices`; default output).
     #[arg(long)]
     pub device: Option<String>,
-    /// Simulated time, as fast as the machine allows (only with --bus sim; no sound).
+    /// Simulated time, as fast as the machine allows (only with --bus sim or physics; no
+    /// sound).
     #[arg(long)]
     pub fast: bool,
     /// Play only the first S seconds of the track.
@@ -110,8 +112,8 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         }
     }
     let spec = BusSpec::parse(&args.dance.bus)?;
-    if args.fast && !matches!(spec, BusSpec::Sim { .. }) {
-        bail!("--fast (simulated time) only works with --bus sim, not `{spec}`");
+    if args.fast && !simulated_bus(&spec) {
+        bail!("--fast (simulated time) only works with --bus sim or physics, not `{spec}`");
     }
     let rig = rig_or_default(args.dance.rig.as_deref())?;
     rig.check_retargetable()
@@ -263,6 +265,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
         "period_error_p99_ms": r.timing.period_error.quantile(0.99).map(|s| s * 1e3),
+        "physics": physics_json(r),
     });
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("{}: cannot write", summary_path.display()))?;

@@ -1,6 +1,7 @@
 //! `mathdance sim-bus`: emulated XL430 servos for a rig, served on a pseudo-terminal.
 
 use crate::commands::rig_arg::load_rig;
+use driver::bus::physics::{PhysicsOptions, PhysicsRig};
 use driver::bus::sim::lock;
 use driver::bus::sim::pty::PtyServer;
 use driver::bus::sim::{control_table, FaultSpec, SimDevice};
@@ -29,6 +30,12 @@ pub struct Args {
     /// Return Delay Time of every servo, µs (XL430 factory value 500; even, at most 508).
     #[arg(long, default_value_t = 500)]
     pub return_delay_us: u32,
+    /// Move the servos with the rig simulated in a rigid-body engine (floor, gravity,
+    /// torque-limited servos; the rig needs a body), not each servo's own model. The
+    /// physics advances to wall time at every packet; if the machine falls behind, time
+    /// is skipped (reported at the end).
+    #[arg(long)]
+    pub physics: bool,
 }
 
 /// Serves until Ctrl-C / SIGTERM, then removes the link.
@@ -53,6 +60,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
         }
     }
+    if args.physics {
+        let plant = PhysicsRig::new(&rig, PhysicsOptions::default())?;
+        device.set_plant(Box::new(plant));
+    }
     let device = Arc::new(Mutex::new(device));
     // The process-wide stop flag (Ctrl-C, SIGTERM, SIGHUP).
     let stop = driver::signals::stop_flag()?;
@@ -62,7 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|_| "?".into());
     let ids: Vec<String> = servos.iter().map(|s| s.id.to_string()).collect();
     eprintln!(
-        "sim-bus: {} XL430-W250 (ids {}) for rig `{}` on {} -> {}{}{}; Ctrl-C to stop",
+        "sim-bus: {} XL430-W250 (ids {}) for rig `{}` on {} -> {}{}{}{}; Ctrl-C to stop",
         servos.len(),
         ids.join(","),
         rig.name,
@@ -74,6 +85,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             format!(", faults {faults}")
         },
+        if args.physics {
+            ", moved by the physics rig"
+        } else {
+            ""
+        },
     );
     while !stop.load(Ordering::Acquire) {
         if !server.is_running() {
@@ -82,7 +98,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         std::thread::sleep(Duration::from_millis(50));
     }
     let stats = lock(&device).stats().clone();
+    let physics = lock(&device).plant().map(|p| p.summary());
     server.stop();
+    if let Some(p) = physics {
+        eprintln!(
+            "sim-bus: physics ({}): {} over {:.1} s simulated ({:.1} s skipped); max tilt {:.1}°",
+            p.support,
+            match p.fell_at_s {
+                Some(t) => format!("fell at {t:.2} s"),
+                None => "did not fall".to_string(),
+            },
+            p.simulated_s,
+            p.skipped_s,
+            p.max_trunk_tilt_deg
+        );
+    }
     eprintln!(
         "sim-bus: stopped; {} instructions ({} bad), {} statuses, {} dropped, {} corrupted, {} spikes, {} ignored by dead servos",
         stats.instructions,

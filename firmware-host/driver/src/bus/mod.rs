@@ -11,6 +11,8 @@
 //!   [`link::DxlLink`]; [`dynamixel::Dxl2Link`] is the serial link (`dynamixel2`).
 //! - [`sim`]: emulated XL430-W250s (control table, dynamics, device, faults, PTY server);
 //!   [`sim_bus::SimBus`] drives them in-process through real packet bytes.
+//! - [`physics`]: the rig in a rigid-body engine behind the simulated bus
+//!   (`--bus physics`): floor, gravity, torque-limited servos, falls.
 //! - [`pwm`]: Pololu Maestro and Lynxmotion SSC-32 over `serialport`.
 //! - [`spec`]: `--bus` strings ([`BusSpec::parse`]) and [`open_bus`].
 
@@ -121,12 +123,25 @@ pub trait ServoBus: Send {
     fn reboot(&mut self, _servo_index: usize) -> Result<(), BusError> {
         Err(BusError::Protocol("this bus cannot reboot servos".into()))
     }
+    /// Names of the extra telemetry columns this bus reports (the physics rig: trunk
+    /// tilt, base height, …); none by default.
+    fn extra_telemetry_columns(&self) -> &'static [&'static str] {
+        &[]
+    }
+    /// The present values of those columns, in order (allocation-free).
+    fn extra_telemetry(&self, _out: &mut [f32]) {}
+    /// The physics rig's account of the run (whether and when it fell), for a bus with
+    /// one behind it.
+    fn physics_summary(&self) -> Option<sim::PhysicsSummary> {
+        None
+    }
     /// A human-readable description (the spec string).
     fn describe(&self) -> String;
 }
 
 pub mod dynamixel;
 pub mod link;
+pub mod physics;
 pub mod pwm;
 pub mod sim;
 pub mod sim_bus;

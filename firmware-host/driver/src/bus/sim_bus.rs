@@ -11,7 +11,7 @@
 use crate::bus::dynamixel::{rig_tick_range, DxlBus};
 use crate::bus::link::{DxlLink, LinkError, StatusReply};
 use crate::bus::sim::{
-    lock, DeviceStats, FaultSpec, Reply, SharedDevice, SimDevice, SimServoConfig,
+    lock, DeviceStats, FaultSpec, PhysicsSummary, Reply, SharedDevice, SimDevice, SimServoConfig,
 };
 use crate::bus::{BusError, FoundServo, ServoBus, ServoHealth};
 use crate::clock::Clock;
@@ -347,6 +347,17 @@ impl SimBus {
     /// Emulates one XL430-W250 per rig servo (ids, limits and rest pose from the rig) and
     /// binds the rig to them.
     pub fn new(rig: &Rig, clock: Arc<dyn Clock>, opts: SimBusOptions) -> Result<Self, BusError> {
+        Self::new_named(rig, clock, opts, "sim")
+    }
+
+    /// As [`SimBus::new`], the bus described as `scheme` (`physics` for the physics rig,
+    /// whose plant is set on the device after).
+    pub fn new_named(
+        rig: &Rig,
+        clock: Arc<dyn Clock>,
+        opts: SimBusOptions,
+        scheme: &str,
+    ) -> Result<Self, BusError> {
         let servos = sim_servos_for_rig(rig)?;
         let mut device = SimDevice::new(&servos, opts.faults.clone(), clock.clone(), opts.baud)
             .map_err(|e| BusError::BadSpec {
@@ -362,7 +373,13 @@ impl SimBus {
                 );
             }
         }
-        Self::with_device(rig, Arc::new(Mutex::new(device)), clock, opts.timing)
+        Self::with_device_named(
+            rig,
+            Arc::new(Mutex::new(device)),
+            clock,
+            opts.timing,
+            scheme,
+        )
     }
 
     /// Binds `rig` to an existing device (e.g. one with more or fewer servos than the rig,
@@ -373,9 +390,19 @@ impl SimBus {
         clock: Arc<dyn Clock>,
         timing: bool,
     ) -> Result<Self, BusError> {
+        Self::with_device_named(rig, device, clock, timing, "sim")
+    }
+
+    fn with_device_named(
+        rig: &Rig,
+        device: SharedDevice,
+        clock: Arc<dyn Clock>,
+        timing: bool,
+        scheme: &str,
+    ) -> Result<Self, BusError> {
         let spec = {
             let d = lock(&device);
-            let mut s = "sim".to_string();
+            let mut s = scheme.to_string();
             if let Some(b) = d.baud() {
                 s.push_str(&format!("@{b}"));
             }
@@ -430,6 +457,22 @@ impl ServoBus for SimBus {
     fn reboot(&mut self, servo_index: usize) -> Result<(), BusError> {
         self.inner.reboot(servo_index)
     }
+    fn extra_telemetry_columns(&self) -> &'static [&'static str] {
+        lock(&self.device)
+            .plant()
+            .map_or(&[], |p| p.telemetry_columns())
+    }
+
+    fn extra_telemetry(&self, out: &mut [f32]) {
+        if let Some(p) = lock(&self.device).plant() {
+            p.telemetry(out);
+        }
+    }
+
+    fn physics_summary(&self) -> Option<PhysicsSummary> {
+        lock(&self.device).plant().map(|p| p.summary())
+    }
+
     fn describe(&self) -> String {
         self.inner.describe()
     }

@@ -4,6 +4,7 @@
 //! |---|---|
 //! | `dxl:/dev/ttyUSB0[@BAUD]` | Dynamixel Protocol 2.0 (default 57600, the XL430's factory rate) |
 //! | `sim[@BAUD][+FAULTS]` | in-process simulated XL430s, one per rig servo (default 1000000) |
+//! | `physics[@BAUD][+FAULTS]` | the same simulated bus with the rig in a rigid-body engine behind it (floor, gravity, falls; see [`crate::bus::physics`]) |
 //! | `sim:PATH[@BAUD]` | a Dynamixel client to a standalone `mathdance sim-bus --link PATH` |
 //! | `maestro:/dev/ttyACM0[@BAUD]` | Pololu Maestro, compact protocol (default 115200) |
 //! | `ssc32:/dev/ttyUSB0[@BAUD]` | Lynxmotion SSC-32 (default 115200) |
@@ -12,6 +13,7 @@
 //! `sim@1000000+drop=0.01,dead=7`.
 
 use crate::bus::dynamixel::{Dxl2Link, DxlBus};
+use crate::bus::physics::{physics_bus, PhysicsOptions};
 use crate::bus::pwm::PwmBus;
 use crate::bus::sim::FaultSpec;
 use crate::bus::sim_bus::{sim_rig, SimBus, SimBusOptions};
@@ -34,6 +36,13 @@ pub enum BusSpec {
     },
     /// In-process simulated servos.
     Sim {
+        /// Simulated baud rate (wire time).
+        baud: u32,
+        /// Faults to inject.
+        faults: FaultSpec,
+    },
+    /// In-process simulated servos moved by the physics-simulated rig.
+    Physics {
         /// Simulated baud rate (wire time).
         baud: u32,
         /// Faults to inject.
@@ -63,7 +72,7 @@ pub enum BusSpec {
 }
 
 const SCHEMES: &str =
-    "dxl:PORT[@BAUD], sim[@BAUD][+FAULTS], sim:PATH[@BAUD], maestro:PORT[@BAUD], ssc32:PORT[@BAUD]";
+    "dxl:PORT[@BAUD], sim[@BAUD][+FAULTS], physics[@BAUD][+FAULTS], sim:PATH[@BAUD], maestro:PORT[@BAUD], ssc32:PORT[@BAUD]";
 
 fn parse_baud(spec: &str, text: &str) -> Result<u32, BusError> {
     let bad = |reason: String| BusError::BadSpec {
@@ -118,8 +127,8 @@ impl BusSpec {
             }
         };
         match (scheme, rest) {
-            ("sim", None) => {
-                let tail = &s[3..];
+            ("sim" | "physics", None) => {
+                let tail = &s[scheme.len()..];
                 let (baud_part, fault_part) = match tail.split_once('+') {
                     Some((b, f)) => (b, Some(f)),
                     None => (tail, None),
@@ -127,13 +136,17 @@ impl BusSpec {
                 let baud = match baud_part.strip_prefix('@') {
                     Some(b) => parse_baud(spec, b)?,
                     None if baud_part.is_empty() => 1_000_000,
-                    None => return Err(bad(format!("unexpected `{baud_part}` after `sim`"))),
+                    None => return Err(bad(format!("unexpected `{baud_part}` after `{scheme}`"))),
                 };
                 let faults = match fault_part {
                     Some(f) => FaultSpec::parse(f).map_err(|e| bad(e.to_string()))?,
                     None => FaultSpec::none(),
                 };
-                Ok(BusSpec::Sim { baud, faults })
+                Ok(if scheme == "physics" {
+                    BusSpec::Physics { baud, faults }
+                } else {
+                    BusSpec::Sim { baud, faults }
+                })
             }
             ("sim", Some(rest)) => {
                 let (port, baud) = path_and_baud(spec, rest, 1_000_000, "sim:/tmp/mathdance-bus")?;
@@ -172,6 +185,13 @@ impl fmt::Display for BusSpec {
                 }
                 Ok(())
             }
+            BusSpec::Physics { baud, faults } => {
+                write!(f, "physics@{baud}")?;
+                if !faults.is_empty() {
+                    write!(f, "+{faults}")?;
+                }
+                Ok(())
+            }
             BusSpec::SimLink { port, baud } => write!(f, "sim:{}@{baud}", port.display()),
             BusSpec::Maestro { port, baud } => write!(f, "maestro:{}@{baud}", port.display()),
             BusSpec::Ssc32 { port, baud } => write!(f, "ssc32:{}@{baud}", port.display()),
@@ -200,6 +220,17 @@ pub fn open_bus(
         BusSpec::Sim { baud, faults } => Box::new(SimBus::new(
             rig,
             clock,
+            SimBusOptions {
+                baud: Some(*baud),
+                faults: faults.clone(),
+                timing: true,
+                return_delay_us: 500,
+            },
+        )?),
+        BusSpec::Physics { baud, faults } => Box::new(physics_bus(
+            rig,
+            clock,
+            PhysicsOptions::default(),
             SimBusOptions {
                 baud: Some(*baud),
                 faults: faults.clone(),
@@ -272,9 +303,21 @@ mod tests {
                 baud: 9600
             }
         );
+        assert_eq!(
+            BusSpec::parse("physics").unwrap(),
+            BusSpec::Physics {
+                baud: 1_000_000,
+                faults: FaultSpec::none()
+            }
+        );
+        assert!(matches!(
+            BusSpec::parse("physics@57600+drop=0.1").unwrap(),
+            BusSpec::Physics { baud: 57_600, .. }
+        ));
         for s in [
             "dxl:/dev/ttyUSB0@1000000",
             "sim@1000000",
+            "physics@1000000",
             "maestro:/dev/ttyACM0@115200",
         ] {
             assert_eq!(BusSpec::parse(s).unwrap().to_string(), s);
@@ -296,6 +339,8 @@ mod tests {
         assert!(msg("maestro:").contains("missing serial port path"));
         assert!(msg("sim+explode=1").contains("unknown fault `explode`"));
         assert!(msg("simx").contains("unknown bus `simx`"));
+        assert!(msg("physicsx").contains("unknown bus `physicsx`"));
+        assert!(msg("physics@x").contains("baud rate `x` is not a number"));
         assert!(msg("").contains("empty"));
         assert!(msg("dxl:/dev/x@1").starts_with("bad bus spec `dxl:/dev/x@1`"));
     }

@@ -12,6 +12,7 @@ use super::report::{EndReason, FaultKind, FaultRecord, RunReport, ServoSummary, 
 use super::rig_view::{FaultAction, OutputRig};
 use super::telemetry::{Row, TelemetrySink};
 use super::{LoopPhase, OutputConfig, OutputError, Shared};
+use crate::bus::sim::MAX_PLANT_COLUMNS;
 use crate::bus::{BusError, ServoBus};
 use crate::clock::Clock;
 use heapless::Vec as HVec;
@@ -153,12 +154,11 @@ impl Engine {
                         path: path.clone(),
                         source,
                     })?;
-                TelemetrySink::start(Box::new(file), &rig.names).map_err(|source| {
-                    OutputError::Telemetry {
+                TelemetrySink::start(Box::new(file), &rig.names, bus.extra_telemetry_columns())
+                    .map_err(|source| OutputError::Telemetry {
                         path: path.clone(),
                         source,
-                    }
-                })?
+                    })?
             }
         };
         let now = clock.now_s();
@@ -183,6 +183,7 @@ impl Engine {
             telemetry_error: None,
             timing: TickTiming::new(period_s),
             estop_latency_s: None,
+            physics: None,
         };
         shared
             .phase
@@ -809,11 +810,25 @@ impl Engine {
         let (Ok(cmd), Ok(pos)) = (HVec::from_slice(&self.cmd), HVec::from_slice(&self.pos)) else {
             return; // unreachable: the rig was checked to fit MAX_SERVOS
         };
+        let mut extra: HVec<f32, MAX_PLANT_COLUMNS> = HVec::new();
+        let columns = self
+            .bus
+            .extra_telemetry_columns()
+            .len()
+            .min(MAX_PLANT_COLUMNS);
+        if columns > 0 {
+            let mut buf = [0.0f32; MAX_PLANT_COLUMNS];
+            self.bus.extra_telemetry(&mut buf[..columns]);
+            for v in &buf[..columns] {
+                let _ = extra.push(*v);
+            }
+        }
         self.telemetry.push(Row {
             t_s: now,
             cmd,
             pos,
             pos_read,
+            extra,
         });
     }
 
@@ -838,6 +853,7 @@ impl Engine {
             };
             c.publish_end(end, self.report.torque_off);
         }
+        self.report.physics = self.bus.physics_summary();
         let health = self.bus.health();
         self.report.servos = (0..self.n)
             .map(|i| ServoSummary {

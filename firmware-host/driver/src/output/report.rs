@@ -1,5 +1,6 @@
 //! What happened during a run: the fault summary the CLI prints at the end.
 
+use crate::bus::sim::PhysicsSummary;
 use crate::bus::ServoHealth;
 use std::fmt;
 
@@ -214,6 +215,8 @@ pub struct RunReport {
     pub timing: TickTiming,
     /// From the e-stop request to the end of the torque-off write (`None`: no e-stop).
     pub estop_latency_s: Option<f64>,
+    /// The physics rig's account, when the bus simulates one (`--bus physics`).
+    pub physics: Option<PhysicsSummary>,
 }
 
 impl RunReport {
@@ -299,6 +302,28 @@ impl fmt::Display for RunReport {
         }
         if let Some(e) = &self.telemetry_error {
             writeln!(f, "  telemetry error: {e}")?;
+        }
+        if let Some(p) = &self.physics {
+            match p.fell_at_s {
+                Some(t) => writeln!(
+                    f,
+                    "  physics: FELL at {t:.2} s (trunk tilt > {}°); max tilt {:.1}°, foot slip {:.1} mm, self-contact in {} substeps, torque saturated {:.1} %",
+                    p.fall_tilt_deg,
+                    p.max_trunk_tilt_deg,
+                    p.max_foot_slip_m * 1e3,
+                    p.self_contact_substeps,
+                    p.torque_saturation * 100.0
+                )?,
+                None => writeln!(
+                    f,
+                    "  physics ({}): did not fall; max tilt {:.1}°, foot slip {:.1} mm, self-contact in {} substeps, torque saturated {:.1} %",
+                    p.support,
+                    p.max_trunk_tilt_deg,
+                    p.max_foot_slip_m * 1e3,
+                    p.self_contact_substeps,
+                    p.torque_saturation * 100.0
+                )?,
+            }
         }
         if let Some(l) = self.estop_latency_s {
             writeln!(

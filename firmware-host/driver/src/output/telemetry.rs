@@ -3,9 +3,12 @@
 //!
 //! Columns: `t_s` (loop clock time of the tick), then for each servo `cmd:<name>` (the
 //! command sent, degrees) and `pos:<name>` (present position read back, degrees; empty on
-//! ticks without a read, `NaN` when the servo did not answer).
+//! ticks without a read, `NaN` when the servo did not answer), then the bus's own columns
+//! if it has any (the physics rig: `trunk_tilt_deg`, `base_height_m`, `foot_slip_m`,
+//! `self_contacts`, `torque_saturated`).
 
 use super::frames::MAX_SERVOS;
+use crate::bus::sim::MAX_PLANT_COLUMNS;
 use heapless::Vec as HVec;
 use std::io::{self, Write};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
@@ -19,6 +22,8 @@ pub(crate) struct Row {
     pub pos: HVec<f32, MAX_SERVOS>,
     /// Whether `pos` was read this tick.
     pub pos_read: bool,
+    /// The bus's extra columns (empty for most buses).
+    pub extra: HVec<f32, MAX_PLANT_COLUMNS>,
 }
 
 /// The loop's end of the telemetry queue.
@@ -43,10 +48,17 @@ impl TelemetrySink {
 
     /// Writes the header now (so a bad path fails before the loop starts) and starts
     /// the writer thread.
-    pub fn start(mut w: Box<dyn Write + Send>, names: &[String]) -> io::Result<Self> {
+    pub fn start(
+        mut w: Box<dyn Write + Send>,
+        names: &[String],
+        extra: &[&str],
+    ) -> io::Result<Self> {
         write!(w, "t_s")?;
         for n in names {
             write!(w, ",cmd:{n},pos:{n}")?;
+        }
+        for e in extra.iter().take(MAX_PLANT_COLUMNS) {
+            write!(w, ",{e}")?;
         }
         writeln!(w)?;
         let (tx, rx) = sync_channel::<Row>(QUEUE_ROWS);
@@ -102,6 +114,9 @@ fn write_rows(w: Box<dyn Write + Send>, rx: Receiver<Row>) -> io::Result<()> {
                 (true, Some(p)) => write!(w, ",{p}")?,
                 _ => write!(w, ",")?,
             }
+        }
+        for e in &row.extra {
+            write!(w, ",{e}")?;
         }
         writeln!(w)?;
     }

@@ -337,6 +337,18 @@ impl<B: ServoBus> ServoBus for RecordingBus<B> {
     fn scan(&mut self) -> Result<Vec<FoundServo>, BusError> {
         self.inner.scan()
     }
+    fn extra_telemetry_columns(&self) -> &'static [&'static str] {
+        self.inner.extra_telemetry_columns()
+    }
+
+    fn extra_telemetry(&self, out: &mut [f32]) {
+        self.inner.extra_telemetry(out)
+    }
+
+    fn physics_summary(&self) -> Option<crate::bus::sim::PhysicsSummary> {
+        self.inner.physics_summary()
+    }
+
     fn health(&self) -> &[ServoHealth] {
         self.inner.health()
     }

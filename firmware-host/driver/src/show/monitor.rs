@@ -165,6 +165,18 @@ impl ServoBus for MonitoredBus {
         self.inner.scan()
     }
 
+    fn extra_telemetry_columns(&self) -> &'static [&'static str] {
+        self.inner.extra_telemetry_columns()
+    }
+
+    fn extra_telemetry(&self, out: &mut [f32]) {
+        self.inner.extra_telemetry(out)
+    }
+
+    fn physics_summary(&self) -> Option<crate::bus::sim::PhysicsSummary> {
+        self.inner.physics_summary()
+    }
+
     fn health(&self) -> &[ServoHealth] {
         self.inner.health()
     }

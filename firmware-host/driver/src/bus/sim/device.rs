@@ -8,6 +8,7 @@
 
 use super::control_table::{self, addr, Access, Area, ControlTable, Item, TABLE_LEN};
 use super::faults::{FaultRng, FaultSpec};
+use super::plant::Plant;
 use super::servo::{SimServo, SimServoConfig};
 use crate::clock::Clock;
 use servo_protocol::packet::{encode_status, FrameError, Packet, PacketParser};
@@ -81,6 +82,7 @@ pub struct SimDevice {
     parser: PacketParser<PACKET_CAP>,
     baud: Option<u32>,
     stats: DeviceStats,
+    plant: Option<Box<dyn Plant>>,
 }
 
 impl std::fmt::Debug for SimDevice {
@@ -135,6 +137,7 @@ impl SimDevice {
             parser: PacketParser::new(),
             baud,
             stats: DeviceStats::default(),
+            plant: None,
         })
     }
 
@@ -183,12 +186,30 @@ impl SimDevice {
         self.faults.is_unplugged(self.elapsed_s())
     }
 
-    /// Advances every servo's dynamics to the clock's present.
+    /// Advances every servo's dynamics to the clock's present: the plant's, when one is
+    /// set, else each servo's own model.
     pub fn update(&mut self) {
         let now = self.clock.now_s();
-        for s in &mut self.servos {
-            s.update(now);
+        match &mut self.plant {
+            Some(p) => p.advance(now, &mut self.servos),
+            None => {
+                for s in &mut self.servos {
+                    s.update(now);
+                }
+            }
         }
+    }
+
+    /// Puts a physical model behind the servos (see [`Plant`]); it takes over their
+    /// motion from the next update on.
+    pub fn set_plant(&mut self, plant: Box<dyn Plant>) {
+        self.plant = Some(plant);
+        self.update();
+    }
+
+    /// The plant behind the servos, if any.
+    pub fn plant(&self) -> Option<&dyn Plant> {
+        self.plant.as_deref()
     }
 
     /// Wire time of `n` bytes at the simulated baud rate.

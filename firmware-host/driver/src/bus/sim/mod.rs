@@ -7,11 +7,13 @@
 pub mod control_table;
 pub mod device;
 pub mod faults;
+pub mod plant;
 pub mod pty;
 pub mod servo;
 
 pub use device::{DeviceStats, Reply, SimDevice, SimError};
 pub use faults::{FaultSpec, FaultSpecError};
+pub use plant::{PhysicsSummary, Plant, MAX_PLANT_COLUMNS};
 pub use servo::{SimServo, SimServoConfig};
 
 use retarget::rig::{Controller, Drive, FaultPolicy, JointGeometry, Rig, Servo};

@@ -117,6 +117,23 @@ impl SimServo {
         self.table.get_at(addr::RETURN_DELAY_TIME) as f64 * 2e-6
     }
 
+    /// Sets the horn's state from a [`super::plant::Plant`] at `now_s`: position (ticks),
+    /// velocity (ticks/s) and load (0.1 % of stall torque, signed), then publishes it.
+    pub fn set_state_from_plant(
+        &mut self,
+        pos_ticks: f64,
+        vel_ticks_s: f64,
+        load_permille: i64,
+        now_s: f64,
+    ) {
+        self.pos_ticks = pos_ticks;
+        self.vel_ticks_s = vel_ticks_s;
+        self.last_s = now_s;
+        self.publish();
+        self.table
+            .set_at(addr::PRESENT_LOAD, load_permille.clamp(-1000, 1000));
+    }
+
     /// Puts an obstacle at `ticks` (or removes it).
     pub fn set_stall(&mut self, ticks: Option<i32>) {
         self.stall_at_ticks = ticks.map(f64::from);
