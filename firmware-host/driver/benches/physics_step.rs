@@ -1,4 +1,4 @@
-//! Cost of the physics-simulated rig: milliseconds of CPU per simulated second (1 kHz
+//! Cost of the physics-simulated rig: wall-clock milliseconds per simulated second (1 kHz
 //! substeps) for humanoid20 standing at rest and crouching, and for the mounted puppet,
 //! on the calling thread only (rapier3d without its `parallel` feature).
 //!
@@ -17,7 +17,7 @@ fn percentiles(name: &str, mut v: Vec<Duration>) {
     v.sort();
     let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
     eprintln!(
-        "{name}: {} simulated seconds, median {:.1} ms, p99 {:.1} ms of CPU per simulated second",
+        "{name}: {} simulated seconds, median {:.1} ms, p99 {:.1} ms (wall clock) per simulated second",
         v.len(),
         at(0.5).as_secs_f64() * 1e3,
         at(0.99).as_secs_f64() * 1e3
