@@ -4,6 +4,7 @@
 mod corpus_to_tokenizer;
 mod generate;
 mod live;
+mod physics;
 mod quick_start;
 mod real_mocap;
 mod replay;
