@@ -10,8 +10,10 @@
 //! It never prints and never exits: every failure is a typed error carrying the file
 //! and field it concerns, for the binary to show once.
 
+pub mod balance;
 pub mod body;
 pub mod bvh;
+pub mod collision;
 pub mod error;
 pub mod fk;
 pub mod limits;
@@ -23,6 +25,7 @@ pub mod rig_error;
 pub mod rig_source;
 mod rig_toml;
 pub mod rotation;
+pub mod safety;
 pub mod skeleton;
 pub mod urdf;
 

@@ -309,6 +309,7 @@ fn controlled_show(
             worker,
             keep_every: 0,
             beats_s: track.beats_s.clone(),
+            balance: true,
         },
         &mut |_| {},
     )

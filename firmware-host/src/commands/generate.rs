@@ -10,7 +10,9 @@
 //!   `<joint>.r00 r01 r02 r10 r11 r12` (the first two rows of its local rotation matrix).
 //!
 //! `--preview` writes the stick-figure GIF (with the rig when `--rig` is given);
-//! `--rig R --angles FILE.csv` also writes the retargeted servo angles (limits applied).
+//! `--rig R --angles FILE.csv` also writes the retargeted servo angles as a show commands
+//! them: limits, self-collision and (standing rigs, unless `--no-balance`) balance applied;
+//! the safety figures go to stderr.
 
 use super::model_arg::{parse_genre, rig_or_default, SamplingArgs};
 use anyhow::{bail, Context as _};
@@ -18,13 +20,14 @@ use driver::preview::{write_gif, PreviewInput, PREVIEW_STRIDE};
 use model::pipeline::{beat_locked_dance, load_model, raw_dance, LOCK_MARGIN_FRAMES};
 use model::track::Track;
 use retarget::mapping::Retargeter;
+use retarget::safety::{safe_motion_deg, SafetyConfig};
 use retarget::{Joint, Motion, Skeleton, FPS, FRAME_DIMS};
 use std::path::{Path, PathBuf};
 
 /// Generate a dance for an audio file and write it as .npy, .bvh or .json.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Audio file (WAV, MP3, OGG Vorbis, FLAC).
+    /// Audio file (WAV, MP3, OGG Vorbis, FLAC), or `bundled` for the bundled track.
     pub audio: PathBuf,
     /// Output file: .npy (frames × 147 f32), .bvh (SMPL skeleton) or .json (see
     /// `mathdance generate --help` / docs/replay.md for the layout).
@@ -53,9 +56,14 @@ pub struct Args {
     pub no_beat_lock: bool,
     #[command(flatten)]
     pub accent: super::model_arg::AccentArgs,
-    /// Write the rig's servo angles (degrees, limits applied) as CSV; needs --rig.
+    /// Write the rig's servo angles (degrees, limits, self-collision and balance
+    /// applied, as a show commands them) as CSV; needs --rig.
     #[arg(long, value_name = "FILE.csv", requires = "rig")]
     pub angles: Option<PathBuf>,
+    /// Do not balance a standing rig's angles (self-collision stays on). For tests that
+    /// show a dance falls without it.
+    #[arg(long)]
+    pub no_balance: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -110,7 +118,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let max_s = args
         .frames
         .map(|n| (n + margin) as f64 / f64::from(FPS) + 0.01);
-    let track = Track::load(&args.audio, max_s)?;
+    let track = if args.audio.as_os_str() == "bundled" && !args.audio.exists() {
+        Track::bundled(max_s)?
+    } else {
+        Track::load(&args.audio, max_s)?
+    };
     let frames = args.frames.unwrap_or(track.frames());
     if frames > track.frames() {
         bail!(
@@ -144,7 +156,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let angles = match &rig {
         Some(rig) => {
             let mut r = Retargeter::try_new(rig, &Skeleton::smpl_neutral())?;
-            Some(r.motion_deg(&motion))
+            let cfg = SafetyConfig {
+                balance: !args.no_balance,
+                fps: motion.fps(),
+            };
+            let (angles, stats) = safe_motion_deg(&mut r, &motion, cfg)
+                .with_context(|| format!("rig {}", rig.source.display()))?;
+            eprintln!("{}", super::safety_report::one_line(&stats));
+            Some(angles)
         }
         None => None,
     };

@@ -62,6 +62,10 @@ pub struct Args {
     /// Telemetry CSV (default: <out-dir>/telemetry.csv).
     #[arg(long, value_name = "FILE.csv")]
     pub log: Option<PathBuf>,
+    /// Do not balance a standing rig (self-collision stays on): for tests that show a
+    /// dance falls without it.
+    #[arg(long)]
+    pub no_balance: bool,
     /// Write no preview GIF.
     #[arg(long)]
     pub no_preview: bool,
@@ -179,6 +183,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             worker,
             keep_every: if args.no_preview { 0 } else { PREVIEW_STRIDE },
             beats_s: Vec::new(),
+            balance: !args.no_balance,
         },
         &mut |p| bar.set_message(status_message(p, &counters)),
     )
@@ -226,7 +231,12 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "bus_errors": r.bus_errors,
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
+        "safety": super::safety_report::summary_json(&outcome.safety, !args.no_balance),
     });
+    let safety_path = out_dir.join("safety.csv");
+    super::safety_report::write_csv(&safety_path, &outcome.safety_frames)?;
+    written.push(file_name(&safety_path));
+    eprintln!("{}", super::safety_report::one_line(&outcome.safety));
     let summary_path = out_dir.join("summary.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("{}: cannot write", summary_path.display()))?;

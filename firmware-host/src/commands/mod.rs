@@ -17,6 +17,7 @@ pub mod replay;
 pub mod retarget;
 pub mod rig;
 mod rig_arg;
+mod safety_report;
 pub mod sim_bus;
 pub mod train;
 

@@ -80,6 +80,10 @@ pub struct Args {
     /// Preview GIF (default: <out-dir>/preview.gif).
     #[arg(long, value_name = "FILE.gif")]
     pub preview: Option<PathBuf>,
+    /// Do not balance a standing rig (self-collision stays on): for tests that show a
+    /// dance falls without it.
+    #[arg(long)]
+    pub no_balance: bool,
     /// Write no preview GIF.
     #[arg(long, conflicts_with = "preview")]
     pub no_preview: bool,
@@ -207,6 +211,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
                 0
             },
             beats_s: track.beats_s.clone(),
+            balance: !args.no_balance,
         },
         &mut |p| status.update(p),
     )
@@ -263,7 +268,12 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
         "period_error_p99_ms": r.timing.period_error.quantile(0.99).map(|s| s * 1e3),
+        "safety": super::safety_report::summary_json(&outcome.safety, !args.no_balance),
     });
+    let safety_path = out_dir.join("safety.csv");
+    super::safety_report::write_csv(&safety_path, &outcome.safety_frames)?;
+    written.push(file_name(&safety_path));
+    eprintln!("{}", super::safety_report::one_line(&outcome.safety));
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("{}: cannot write", summary_path.display()))?;
     written.push(file_name(&summary_path));

@@ -307,6 +307,7 @@ mod tests {
                 worker,
                 keep_every: 0,
                 beats_s: Vec::new(),
+                balance: true,
             },
             &mut |_| {},
         )

@@ -1,8 +1,10 @@
-//! SMPL frames → timestamped servo targets: retargeting, limits and timing.
+//! SMPL frames → timestamped servo targets: retargeting, limits, body safety and timing.
 //!
 //! Each 30 fps SMPL frame is mapped onto the rig ([`Retargeter`]), passed through the
 //! rig's limits ([`LimitFilter`]: soft saturation, velocity/acceleration braking and a
-//! two-stage smoothing with exactly one frame of lag) and stamped with the audio time it
+//! two-stage smoothing with exactly one frame of lag), then through the body-safety stage
+//! ([`BodySafety`]: self-collision, then balance for a standing rig — the last change to
+//! a target before the output loop's guard) and stamped with the audio time it
 //! belongs to. The filter's one-frame lag is compensated here: the filter's output for
 //! frame `k` is stamped `(k − 1) / fps`, the time of the input it mostly reflects. The
 //! rig's actuator latency is compensated downstream, by the output loop, which commands
@@ -13,6 +15,7 @@ use retarget::limits::LimitFilter;
 use retarget::mapping::Retargeter;
 use retarget::rig::Rig;
 use retarget::rig_error::RigError;
+use retarget::safety::{BodySafety, FrameSafety, SafetyConfig, SafetyStats};
 use retarget::{Pose, Skeleton};
 
 /// Frames of lag the limit filter adds (see `retarget::limits`: `2(1−α)/α` = 1 tick).
@@ -33,6 +36,8 @@ pub enum FeederError {
 pub struct Feeder {
     retargeter: Retargeter,
     filter: LimitFilter,
+    safety: BodySafety,
+    last_safety: FrameSafety,
     pose: Pose,
     rest: Vec<f32>,
     energy: f32,
@@ -45,8 +50,20 @@ pub struct Feeder {
 
 impl Feeder {
     /// A feeder for `rig` at `fps` frames per second; frame 0 belongs to audio time
-    /// `t0_s`. The filter starts at the rig's rest pose.
+    /// `t0_s`. The filter starts at the rig's rest pose. Balance is on (see
+    /// [`Feeder::with_balance`]).
     pub fn new(rig: &Rig, fps: f32, t0_s: f64) -> Result<Self, FeederError> {
+        Self::with_balance(rig, fps, t0_s, true)
+    }
+
+    /// [`Feeder::new`], with balance on or off (self-collision is always on).
+    pub fn with_balance(
+        rig: &Rig,
+        fps: f32,
+        t0_s: f64,
+        balance: bool,
+    ) -> Result<Self, FeederError> {
+        let safety = BodySafety::new(rig, SafetyConfig { balance, fps })?;
         let retargeter = Retargeter::try_new(rig, &Skeleton::smpl_neutral())?;
         let n = rig.servos.len();
         // Checked once here so `push` cannot fail later.
@@ -56,6 +73,8 @@ impl Feeder {
         Ok(Self {
             retargeter,
             filter,
+            safety,
+            last_safety: FrameSafety::default(),
             pose: Pose::rest(),
             rest: rig.rest_pose_deg(),
             energy: 1.0,
@@ -83,7 +102,7 @@ impl Feeder {
         };
     }
 
-    /// Retargets and limits one SMPL frame (147 floats) and stamps it.
+    /// Retargets, limits and makes safe one SMPL frame (147 floats) and stamps it.
     pub fn push(&mut self, frame: &[f32]) -> TimedTargets {
         self.pose.set_from_frame(frame);
         self.retargeter.frame_deg(&self.pose, &mut self.raw);
@@ -93,6 +112,15 @@ impl Feeder {
             }
         }
         self.filter.apply(&self.raw, &mut self.out);
+        let was_standing_safe = self.safety.in_safe_stand();
+        self.last_safety = self.safety.apply(&mut self.out);
+        if self.last_safety.safe_stand && !was_standing_safe {
+            tracing::warn!(
+                frame = self.index,
+                margin_m = self.last_safety.balance.margin_m,
+                "balance cannot be kept: going to the safe stand pose"
+            );
+        }
         let t_s = self.t0_s + (self.index as f64 - FILTER_LAG_FRAMES) / self.fps;
         self.index += 1;
         // Invariant: the servo count was checked against MAX_SERVOS in `new`.
@@ -102,9 +130,29 @@ impl Feeder {
         })
     }
 
-    /// The limited angles of the last frame pushed, degrees, rig order.
+    /// The angles of the last frame pushed (limited and made safe), degrees, rig order.
     pub fn angles(&self) -> &[f32] {
         &self.out
+    }
+
+    /// What the body-safety stage did to the last frame pushed.
+    pub fn last_safety(&self) -> &FrameSafety {
+        &self.last_safety
+    }
+
+    /// The body-safety figures over every frame pushed.
+    pub fn safety_stats(&self) -> &SafetyStats {
+        self.safety.stats()
+    }
+
+    /// The servos balance may move (empty for a mounted rig or with balance off).
+    pub fn leg_servos(&self) -> Vec<usize> {
+        self.safety.leg_servos()
+    }
+
+    /// A servo faulted: a standing rig goes to the safe stand (see [`BodySafety`]).
+    pub fn servo_faulted(&mut self) {
+        self.safety.servo_faulted();
     }
 }
 

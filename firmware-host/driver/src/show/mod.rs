@@ -4,7 +4,9 @@
 //! ```text
 //!  generation job ──chunks──▶ MotionWorker ──frames──▶ Feeder ──TimedTargets──▶ OutputLoop ──▶ bus
 //!  (own thread, bounded      (buffer, never         (retarget,     (bounded queue,        (MonitoredBus
-//!   queue: runs ahead)        blocks the caller)     limits, time)  try_send only)         → LiveStats)
+//!   queue: runs ahead)        blocks the caller)     limits,        try_send only)         → LiveStats)
+//!                                                    body safety,
+//!                                                    time)
 //! ```
 //!
 //! [`run`] drives one show on the calling thread: it takes frames from the worker,
@@ -28,6 +30,7 @@ use crate::output::{
     LoopPhase, OutputConfig, OutputError, OutputHandle, OutputLoop, RunReport, SendError,
 };
 use retarget::rig::Rig;
+use retarget::safety::{FrameSafety, SafetyStats};
 use retarget::FRAME_DIMS;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -62,6 +65,9 @@ pub struct ShowParams {
     /// (`output.control`) the show publishes how many have been heard. Empty: the show
     /// publishes none (live mode's job publishes the tracker's).
     pub beats_s: Vec<f64>,
+    /// Balance a standing rig's targets (self-collision is always on). Off only for
+    /// tests that show a dance falls without it.
+    pub balance: bool,
 }
 
 /// Progress of a running show, for a status line.
@@ -126,6 +132,10 @@ pub struct ShowOutcome {
     pub first_target_after: Option<Duration>,
     /// Live bus figures at the end.
     pub stats: StatsSnapshot,
+    /// Body-safety figures over every frame sent (self-collision, balance, safe stand).
+    pub safety: SafetyStats,
+    /// What the body-safety stage did to each frame, in order.
+    pub safety_frames: Vec<FrameSafety>,
 }
 
 /// How often the progress callback is called (wall time).
@@ -145,8 +155,10 @@ pub fn run(
         mut worker,
         keep_every,
         beats_s,
+        balance,
     } = params;
-    let mut feeder = Feeder::new(&rig, retarget::FPS, 0.0)?;
+    let mut feeder = Feeder::with_balance(&rig, retarget::FPS, 0.0, balance)?;
+    let mut safety_frames = Vec::new();
     let control = output.control.clone();
     let mut beats_heard = 0usize;
     let stop: Option<Arc<AtomicBool>> = output.stop_flag.clone();
@@ -209,11 +221,16 @@ pub fn run(
         if last_progress.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
             last_progress = Some(Instant::now());
             progress(&worker, &handle, frames_sent, sent_until_s, on_progress);
+            // A faulted servo: a standing rig can no longer balance (safe stand).
+            if stats.snapshot().hw_faulted > 0 {
+                feeder.servo_faulted();
+            }
         }
         if pending.is_none() {
             match worker.next_frame(Duration::from_millis(5)) {
                 Ok(Next::Frame(f)) => {
                     let t = feeder.push(&f);
+                    safety_frames.push(*feeder.last_safety());
                     if keep_every > 0 && worker.frames_taken() % keep_every == 1 % keep_every {
                         kept.motion.extend_from_slice(&f[..FRAME_DIMS]);
                         kept.angles.extend_from_slice(feeder.angles());
@@ -273,5 +290,7 @@ pub fn run(
         kept,
         first_target_after,
         stats: stats.snapshot(),
+        safety: feeder.safety_stats().clone(),
+        safety_frames,
     })
 }

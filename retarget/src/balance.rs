@@ -1,0 +1,791 @@
+//! Balance for standing rigs: every commanded pose keeps the support soles flat on the
+//! floor and the centre of mass (COM) and the zero-moment point (ZMP) inside the support
+//! polygon with a margin.
+//!
+//! After Nakaoka et al., "Learning from Observation Paradigm: Leg Task Models for
+//! Enabling a Biped Humanoid Robot to Imitate Human Dances" (IJRR 2007): the legs are
+//! given tasks (feet flat on the floor, where the dance put them), and a balance
+//! compensation moves the waist over the feet. Here, per frame:
+//!
+//! 1. **Frame.** The trunk (base link) is held upright: the rig has no waist joint, so
+//!    the world is the base frame (Y up) and the floor is horizontal in it. The floor's
+//!    height is the lowest sole centre of the commanded pose.
+//! 2. **Support.** A sole whose centre is within [`BalanceConfig::support_enter_m`] of
+//!    the floor carries weight (within [`BalanceConfig::support_exit_m`] once it did:
+//!    hysteresis, so a foot grazing the band does not flicker). The others are stepping
+//!    and keep the dance's angles.
+//! 3. **Leg task.** Each support foot gets a target pose: flat (its yaw kept), its sole
+//!    on the floor, its horizontal position the dance's. A damped least-squares
+//!    inverse kinematics on the leg's own joints (hip, knee, ankle) reaches it within the
+//!    joint limits. A flat foot already on the floor is left where it is: only the tilt
+//!    and the height the dance got wrong are corrected.
+//! 4. **COM and ZMP.** The COM comes from the body model ([`BodyModel::com_world`]); the
+//!    ZMP from the cart-table model, `zmp = c − (c_y − floor) · a / (g + a_y)`, with the
+//!    COM's acceleration `a` estimated from the last five commanded poses (a five-point
+//!    quadratic least-squares fit, Savitzky–Golay, in a frame fixed to the support feet).
+//!    Both must lie [`BalanceConfig::margin_m`] inside the support polygon (the convex
+//!    hull of the support soles' corners). If not, the smallest horizontal shift of the
+//!    COM that satisfies both (a two-variable quadratic programme over the polygon's
+//!    half-planes; the ZMP is affine in the current COM) is made by moving the trunk over
+//!    the feet: the support feet's targets move the other way and the leg IK runs again
+//!    (three rounds). When no shift satisfies the full margin, the largest margin that
+//!    can be had is taken.
+//! 5. **Safe stand.** When the feet cannot be made flat (joint limits), or even the best
+//!    shift leaves the COM outside the polygon or the ZMP more than
+//!    [`BalanceConfig::zmp_give_up_m`] outside it, the report says
+//!    [`BalanceReport::safe_stand`]: the caller must take the rig to its stand pose.
+//!
+//! Mounted rigs: [`Balance::apply`] does nothing and reports `active = false`.
+//! Allocation-free after [`Balance::new`].
+
+use crate::body::{BodyModel, Sole, Support};
+use crate::mapping::RigKinematics;
+use crate::rig::Rig;
+use crate::rig_error::RigError;
+use glam::{Mat3, Quat, Vec2, Vec3};
+
+/// Gravity (m/s²).
+pub const GRAVITY_M_S2: f32 = 9.81;
+
+/// Previous frames the acceleration estimate uses (a backward second difference over
+/// this frame and the two before).
+const HISTORY: usize = 2;
+
+/// Most support soles (and so polygon corners: 4 each) the stage handles.
+const MAX_SOLES: usize = 2;
+const MAX_CORNERS: usize = 4 * MAX_SOLES;
+
+/// Most joints a leg chain may have.
+const MAX_LEG_JOINTS: usize = 8;
+
+/// Leg IK iterations per target.
+const IK_ITERATIONS: usize = 8;
+
+/// Rounds of trunk shift + leg IK to bring the COM to its target.
+const COM_ROUNDS: usize = 4;
+
+/// The COM is at its target within this (m).
+const COM_TOLERANCE_M: f32 = 2e-4;
+
+/// Margin fallbacks tried when the full margin is infeasible (m).
+const MARGIN_FALLBACKS: [f32; 7] = [0.0075, 0.005, 0.0025, 0.0, -0.005, -0.01, -0.02];
+
+/// Settings of the balance stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BalanceConfig {
+    /// Frames per second of the commanded poses (for the accelerations).
+    pub fps: f32,
+    /// Required distance of the COM and the ZMP inside the support polygon's edge (m).
+    pub margin_m: f32,
+    /// A stepping sole whose centre comes this close to the floor starts to carry weight (m).
+    pub support_enter_m: f32,
+    /// A support sole higher than this above the floor is lifted (stepping) (m).
+    pub support_exit_m: f32,
+    /// A support sole tilted more than this after correction: balance is lost (degrees).
+    pub max_tilt_deg: f32,
+    /// The ZMP this far outside the polygon after correction: balance is lost (m).
+    pub zmp_give_up_m: f32,
+}
+
+impl Default for BalanceConfig {
+    fn default() -> Self {
+        BalanceConfig {
+            fps: 30.0,
+            margin_m: 0.01,
+            support_enter_m: 0.008,
+            support_exit_m: 0.015,
+            max_tilt_deg: 2.0,
+            zmp_give_up_m: 0.03,
+        }
+    }
+}
+
+/// What [`Balance::apply`] found and did for one pose.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BalanceReport {
+    /// Whether the rig stands (a mounted rig's report is all defaults).
+    pub active: bool,
+    /// `min(com_margin_m, zmp_margin_m)` after correction (m; negative = outside).
+    pub margin_m: f32,
+    /// Signed distance of the COM's floor projection inside the polygon's edges (m).
+    pub com_margin_m: f32,
+    /// Signed distance of the ZMP inside the polygon's edges (m).
+    pub zmp_margin_m: f32,
+    /// The margin the dance's own pose had, its soles made flat but the COM not moved.
+    pub margin_before_m: f32,
+    /// Whether the pose was changed.
+    pub intervened: bool,
+    /// Mean absolute change of the leg joints (degrees).
+    pub leg_deg_moved: f32,
+    /// Largest tilt of a support sole from flat after correction (degrees).
+    pub sole_tilt_deg: f32,
+    /// Largest height of a support sole's centre above the floor after correction (m).
+    pub sole_height_m: f32,
+    /// Bit `k` set: sole `k` carries weight.
+    pub support_mask: u8,
+    /// Balance cannot be kept: the caller must go to the safe stand pose.
+    pub safe_stand: bool,
+}
+
+/// One leg: its sole and the joints from the trunk down to the foot.
+#[derive(Debug, Clone)]
+struct Leg {
+    sole: Sole,
+    joints: Vec<usize>,
+}
+
+/// A half-plane `n · s ≥ b` over the 2-D COM shift `s` (x, z).
+#[derive(Debug, Clone, Copy, Default)]
+struct HalfPlane {
+    n: Vec2,
+    b: f32,
+}
+
+/// The balance stage for one rig (see the module docs).
+#[derive(Debug, Clone)]
+pub struct Balance {
+    cfg: BalanceConfig,
+    standing: bool,
+    kin: RigKinematics,
+    body: BodyModel,
+    legs: Vec<Leg>,
+    leg_joint_count: usize,
+    axes: Vec<Vec3>,
+    min_deg: Vec<f32>,
+    max_deg: Vec<f32>,
+    // State.
+    supporting: [bool; MAX_SOLES],
+    history: [Vec3; HISTORY],
+    history_len: usize,
+    /// The last frame's trunk shift over the support feet (x, z), m: the next frame's
+    /// first guess.
+    shift: Vec2,
+    // Buffers.
+    rot: Vec<Mat3>,
+    pos: Vec<Vec3>,
+    input: Vec<f32>,
+}
+
+/// What one evaluation of the current pose gives.
+#[derive(Debug, Clone, Copy, Default)]
+struct Eval {
+    /// COM relative to the anchor (x, height above floor, z).
+    com_rel: Vec3,
+    zmp: Vec2,
+    com_margin: f32,
+    zmp_margin: f32,
+    hull: [Vec2; MAX_CORNERS],
+    hull_len: usize,
+    accel: Vec3,
+}
+
+impl Balance {
+    /// The stage for `rig`. A standing rig needs a body model with soles; a mounted rig
+    /// gets a stage that does nothing.
+    pub fn new(rig: &Rig, cfg: BalanceConfig) -> Result<Balance, RigError> {
+        let n = rig.servos.len();
+        let standing = rig.support == Support::Standing;
+        let body = if standing {
+            rig.require_body()?.clone()
+        } else {
+            rig.body.clone().unwrap_or_default()
+        };
+        let mut legs = Vec::new();
+        if standing {
+            if body.soles.is_empty() || body.soles.len() > MAX_SOLES {
+                return Err(RigError::field(
+                    &rig.source,
+                    "sole",
+                    format!(
+                        "a standing rig needs 1 to {MAX_SOLES} soles, got {}",
+                        body.soles.len()
+                    ),
+                ));
+            }
+            for s in &body.soles {
+                let mut joints = Vec::new();
+                let mut cur = Some(s.link);
+                while let Some(l) = cur {
+                    if l == 0 || joints.len() > MAX_LEG_JOINTS {
+                        break;
+                    }
+                    joints.push(l - 1);
+                    cur = body.links[l].parent;
+                }
+                if joints.len() < 3 || joints.len() > MAX_LEG_JOINTS {
+                    return Err(RigError::field(
+                        &rig.source,
+                        "sole",
+                        format!(
+                            "the leg of sole on link \"{}\" has {} joints (balance needs 3 to {MAX_LEG_JOINTS})",
+                            body.links[s.link].name,
+                            joints.len()
+                        ),
+                    ));
+                }
+                joints.reverse();
+                legs.push(Leg { sole: *s, joints });
+            }
+        }
+        let n_links = body.links.len().max(n + 1);
+        let leg_joint_count = legs.iter().map(|l| l.joints.len()).sum();
+        Ok(Balance {
+            cfg,
+            standing,
+            kin: RigKinematics::new(rig),
+            body,
+            legs,
+            leg_joint_count,
+            axes: rig
+                .servos
+                .iter()
+                .map(|s| s.geometry.axis.normalize_or(Vec3::Z))
+                .collect(),
+            min_deg: rig.servos.iter().map(|s| s.min_deg).collect(),
+            max_deg: rig.servos.iter().map(|s| s.max_deg).collect(),
+            supporting: [true; MAX_SOLES],
+            history: [Vec3::ZERO; HISTORY],
+            history_len: 0,
+            shift: Vec2::ZERO,
+            rot: vec![Mat3::IDENTITY; n_links],
+            pos: vec![Vec3::ZERO; n_links],
+            input: vec![0.0; n],
+        })
+    }
+
+    /// Whether the stage acts (the rig stands).
+    pub fn is_active(&self) -> bool {
+        self.standing
+    }
+
+    /// The servos of the legs (every joint between the trunk and a sole).
+    pub fn leg_servos(&self) -> impl Iterator<Item = usize> + '_ {
+        self.legs.iter().flat_map(|l| l.joints.iter().copied())
+    }
+
+    /// Forget the motion history (accelerations start from rest) and the support state.
+    pub fn reset(&mut self) {
+        self.history_len = 0;
+        self.supporting = [true; MAX_SOLES];
+        self.shift = Vec2::ZERO;
+    }
+
+    /// Balances `angles_deg` (servo order, degrees, inside the limits) in place; see the
+    /// module docs. Real-time path: no allocation.
+    pub fn apply(&mut self, angles_deg: &mut [f32]) -> BalanceReport {
+        if !self.standing || angles_deg.len() < self.input.len() {
+            return BalanceReport::default();
+        }
+        let n = self.input.len();
+        self.input.copy_from_slice(&angles_deg[..n]);
+        self.fk(angles_deg);
+        // Floor and support.
+        let mut heights = [0.0f32; MAX_SOLES];
+        let mut floor = f32::INFINITY;
+        for (k, leg) in self.legs.iter().enumerate() {
+            let l = leg.sole.link;
+            heights[k] = (self.pos[l] + self.rot[l] * leg.sole.center()).y;
+            floor = floor.min(heights[k]);
+        }
+        let prev_support = self.supporting;
+        for k in 0..self.legs.len() {
+            let band = if self.supporting[k] {
+                self.cfg.support_exit_m
+            } else {
+                self.cfg.support_enter_m
+            };
+            self.supporting[k] = heights[k] - floor <= band;
+        }
+        // Support feet's targets: the dance's horizontal position and yaw, flat, on the floor.
+        let mut targets = [(Vec3::ZERO, Mat3::IDENTITY); MAX_SOLES];
+        for (k, leg) in self.legs.iter().enumerate() {
+            let l = leg.sole.link;
+            let fwd = self.rot[l] * Vec3::Z;
+            let yaw = Mat3::from_rotation_y(fwd.x.atan2(fwd.z));
+            let mut p = self.pos[l];
+            p.y = floor + leg.sole.below_m - leg.sole.ankle.y;
+            targets[k] = (p, yaw);
+        }
+        // A support change: re-express the history relative to the new anchor.
+        if prev_support != self.supporting && self.history_len > 0 {
+            let old = self.anchor_of(&prev_support);
+            let new = self.anchor_of(&self.supporting);
+            let d = old - new;
+            for h in self.history.iter_mut() {
+                h.x += d.x;
+                h.z += d.y;
+            }
+        }
+        // Round 0: the dance's pose with its soles made flat.
+        for k in 0..self.legs.len() {
+            if self.supporting[k] {
+                let (p, r) = targets[k];
+                self.solve_leg(k, p, r, angles_deg);
+            }
+        }
+        self.fk(angles_deg);
+        let mut eval = self.evaluate(floor);
+        let margin_before = eval.com_margin.min(eval.zmp_margin);
+        let dance_com = Vec2::new(eval.com_rel.x, eval.com_rel.z);
+        let goal = self.com_target(&eval, self.cfg.margin_m);
+        let mut shift = Vec2::ZERO;
+        if (goal - dance_com).length() > COM_TOLERANCE_M {
+            // Move the trunk over the feet until the COM is at its target.
+            shift = goal - dance_com;
+            for _ in 0..COM_ROUNDS {
+                for k in 0..self.legs.len() {
+                    if self.supporting[k] {
+                        let (p, r) = targets[k];
+                        let p = p - Vec3::new(shift.x, 0.0, shift.y);
+                        self.solve_leg(k, p, r, angles_deg);
+                    }
+                }
+                self.fk(angles_deg);
+                eval = self.evaluate(floor);
+                let err = goal - Vec2::new(eval.com_rel.x, eval.com_rel.z);
+                if err.length() < COM_TOLERANCE_M {
+                    break;
+                }
+                shift += err;
+            }
+        }
+        self.shift = shift;
+        // Push the history (oldest first).
+        if self.history_len == 0 {
+            self.history = [eval.com_rel; HISTORY];
+            self.history_len = HISTORY;
+        } else {
+            self.history.rotate_left(1);
+            self.history[HISTORY - 1] = eval.com_rel;
+        }
+        // Report.
+        let mut tilt: f32 = 0.0;
+        let mut height: f32 = 0.0;
+        for (k, leg) in self.legs.iter().enumerate() {
+            if !self.supporting[k] {
+                continue;
+            }
+            let l = leg.sole.link;
+            let up = (self.rot[l] * Vec3::Y).y.clamp(-1.0, 1.0);
+            tilt = tilt.max(up.acos().to_degrees());
+            let h = (self.pos[l] + self.rot[l] * leg.sole.center()).y - floor;
+            height = height.max(h.abs());
+        }
+        let mut moved = 0.0;
+        let mut intervened = false;
+        for leg in &self.legs {
+            for &j in &leg.joints {
+                let d = (angles_deg[j] - self.input[j]).abs();
+                moved += d;
+                intervened |= d > 1e-4;
+            }
+        }
+        let margin_m = eval.com_margin.min(eval.zmp_margin);
+        let safe_stand = tilt > self.cfg.max_tilt_deg
+            || eval.com_margin < 0.0
+            || eval.zmp_margin < -self.cfg.zmp_give_up_m
+            || !margin_m.is_finite();
+        let mut mask = 0u8;
+        for (k, s) in self.supporting.iter().enumerate().take(self.legs.len()) {
+            if *s {
+                mask |= 1 << k;
+            }
+        }
+        BalanceReport {
+            active: true,
+            margin_m,
+            com_margin_m: eval.com_margin,
+            zmp_margin_m: eval.zmp_margin,
+            margin_before_m: margin_before,
+            intervened,
+            leg_deg_moved: moved / self.leg_joint_count.max(1) as f32,
+            sole_tilt_deg: tilt,
+            sole_height_m: height,
+            support_mask: mask,
+            safe_stand,
+        }
+    }
+
+    /// Link poses at `angles_deg` into the buffers (base upright at the origin).
+    fn fk(&mut self, angles_deg: &[f32]) {
+        self.body.link_poses(
+            &self.kin,
+            Mat3::IDENTITY,
+            Vec3::ZERO,
+            angles_deg,
+            &mut self.rot,
+            &mut self.pos,
+        );
+    }
+
+    /// Mean horizontal position of the centres of the soles in `set` (current poses).
+    fn anchor_of(&self, set: &[bool; MAX_SOLES]) -> Vec2 {
+        let mut sum = Vec2::ZERO;
+        let mut k = 0.0;
+        for (i, leg) in self.legs.iter().enumerate() {
+            if set[i] {
+                let l = leg.sole.link;
+                let c = self.pos[l] + self.rot[l] * leg.sole.center();
+                sum += Vec2::new(c.x, c.z);
+                k += 1.0;
+            }
+        }
+        if k > 0.0 {
+            sum / k
+        } else {
+            Vec2::ZERO
+        }
+    }
+
+    /// COM, ZMP, polygon and margins at the current link poses.
+    fn evaluate(&self, floor: f32) -> Eval {
+        let mut pts = [Vec2::ZERO; MAX_CORNERS];
+        let mut m = 0;
+        for (k, leg) in self.legs.iter().enumerate() {
+            if !self.supporting[k] {
+                continue;
+            }
+            let l = leg.sole.link;
+            for c in leg.sole.corners() {
+                let w = self.pos[l] + self.rot[l] * c;
+                pts[m] = Vec2::new(w.x, w.z);
+                m += 1;
+            }
+        }
+        let anchor = self.anchor_of(&self.supporting);
+        for p in pts.iter_mut().take(m) {
+            *p -= anchor;
+        }
+        let (hull, hull_len) = convex_hull(&pts[..m]);
+        let c = self.body.com_world(&self.rot, &self.pos);
+        let com_rel = Vec3::new(c.x - anchor.x, c.y - floor, c.z - anchor.y);
+        let accel = self.accel_with(com_rel);
+        let zmp = zmp_of(com_rel, accel);
+        Eval {
+            com_rel,
+            zmp,
+            com_margin: polygon_margin(&hull[..hull_len], Vec2::new(com_rel.x, com_rel.z)),
+            zmp_margin: polygon_margin(&hull[..hull_len], zmp),
+            hull,
+            hull_len,
+            accel,
+        }
+    }
+
+    /// The COM's acceleration with `c` as the newest sample (m/s²): the backward second
+    /// difference over the last three frames.
+    fn accel_with(&self, c: Vec3) -> Vec3 {
+        if self.history_len == 0 {
+            return Vec3::ZERO;
+        }
+        let dt = 1.0 / self.cfg.fps;
+        (c - 2.0 * self.history[HISTORY - 1] + self.history[HISTORY - 2]) / (dt * dt)
+    }
+
+    /// The COM position (x, z, relative to the anchor) nearest the dance's `e.com_rel`
+    /// with the COM, the ZMP and the capture point (divergent component of motion,
+    /// `ξ = c + ċ/ω`, ω = √(g/h)) all `margin` inside the support polygon. The ZMP and
+    /// the capture point are affine in this frame's COM (the earlier frames are
+    /// commanded already), so this is a two-variable quadratic programme over
+    /// half-planes. Keeping the capture point inside keeps the COM stoppable inside: the
+    /// ZMP can follow it. When the full margin is infeasible, the largest of
+    /// [`MARGIN_FALLBACKS`] that is; then without the capture point; then the COM alone.
+    fn com_target(&self, e: &Eval, margin: f32) -> Vec2 {
+        let dt = 1.0 / self.cfg.fps;
+        let cd = Vec2::new(e.com_rel.x, e.com_rel.z);
+        let hull = &e.hull[..e.hull_len];
+        if hull.len() < 3 || self.history_len == 0 {
+            return cd;
+        }
+        let h = e.com_rel.y.max(0.01);
+        let g = (GRAVITY_M_S2 + e.accel.y).max(0.1 * GRAVITY_M_S2);
+        let kappa = h / (g * dt * dt);
+        let beta = 1.0 / ((GRAVITY_M_S2 / h).sqrt() * dt);
+        let xz = |v: Vec3| Vec2::new(v.x, v.z);
+        let (c1, c2) = (xz(self.history[HISTORY - 1]), xz(self.history[HISTORY - 2]));
+        // Each point is `gain · c + offset` for this frame's COM c = cd + s.
+        let points = [
+            (1.0, Vec2::ZERO),
+            (1.0 - kappa, kappa * (2.0 * c1 - c2)),
+            (1.0 + beta, -beta * c1),
+        ];
+        let mut planes = [HalfPlane::default(); 3 * MAX_CORNERS];
+        let build = |m: f32, which: usize, planes: &mut [HalfPlane; 3 * MAX_CORNERS]| {
+            let mut k = 0;
+            for i in 0..hull.len() {
+                let (v, w) = (hull[i], hull[(i + 1) % hull.len()]);
+                let d = w - v;
+                let nrm = Vec2::new(-d.y, d.x).normalize_or_zero();
+                for &(gain, off) in &points[..which] {
+                    // n·(gain (cd + s) + off) ≥ n·v + m
+                    planes[k] = HalfPlane {
+                        n: nrm * gain,
+                        b: nrm.dot(v) + m - nrm.dot(cd * gain + off),
+                    };
+                    k += 1;
+                }
+            }
+            k
+        };
+        for which in [3, 2] {
+            for m in std::iter::once(margin).chain(MARGIN_FALLBACKS) {
+                let k = build(m, which, &mut planes);
+                if let Some(s) = min_norm_feasible(&planes[..k]) {
+                    return cd + s;
+                }
+            }
+        }
+        let k = build(margin, 1, &mut planes);
+        cd + min_norm_feasible(&planes[..k]).unwrap_or(Vec2::ZERO)
+    }
+
+    /// Damped least-squares IK of leg `k` toward the foot link pose (`p`, `r`).
+    fn solve_leg(&mut self, k: usize, p: Vec3, r: Mat3, angles_deg: &mut [f32]) {
+        const POS_SCALE: f32 = 10.0; // 1 cm of error weighs like 0.1 rad.
+        const LAMBDA2: f32 = 1e-4;
+        let foot = self.legs[k].sole.link;
+        let nj = self.legs[k].joints.len();
+        for _ in 0..IK_ITERATIONS {
+            self.fk(angles_deg);
+            let (fp, fr) = (self.pos[foot], self.rot[foot]);
+            let ep = (p - fp) * POS_SCALE;
+            let eo = rotation_vector(r * fr.transpose());
+            if ep.length() < 1e-4 * POS_SCALE && eo.length() < 2e-4 {
+                break;
+            }
+            let e = [ep.x, ep.y, ep.z, eo.x, eo.y, eo.z];
+            let mut jac = [[0.0f32; MAX_LEG_JOINTS]; 6];
+            for (c, &j) in self.legs[k].joints.iter().enumerate() {
+                let w = self.rot[j + 1] * self.axes[j];
+                let lin = w.cross(fp - self.pos[j + 1]) * POS_SCALE;
+                for (row, v) in [lin.x, lin.y, lin.z, w.x, w.y, w.z].into_iter().enumerate() {
+                    jac[row][c] = v;
+                }
+            }
+            let mut a = [[0.0f32; 6]; 6];
+            for (i, ai) in a.iter_mut().enumerate() {
+                for (j, aij) in ai.iter_mut().enumerate() {
+                    let mut s = 0.0;
+                    for c in 0..nj {
+                        s += jac[i][c] * jac[j][c];
+                    }
+                    *aij = s + if i == j { LAMBDA2 } else { 0.0 };
+                }
+            }
+            let Some(y) = solve6(a, e) else { break };
+            for (c, &j) in self.legs[k].joints.iter().enumerate() {
+                let mut d = 0.0;
+                for (row, yr) in y.iter().enumerate() {
+                    d += jac[row][c] * yr;
+                }
+                angles_deg[j] =
+                    (angles_deg[j] + d.to_degrees()).clamp(self.min_deg[j], self.max_deg[j]);
+            }
+        }
+    }
+}
+
+/// The cart-table ZMP of a COM at `c` (x, height above the floor, z) accelerating by `a`.
+pub fn zmp_of(c: Vec3, a: Vec3) -> Vec2 {
+    let g = (GRAVITY_M_S2 + a.y).max(0.1 * GRAVITY_M_S2);
+    Vec2::new(c.x - c.y * a.x / g, c.z - c.y * a.z / g)
+}
+
+/// The rotation vector (axis × angle, radians) of rotation matrix `m`.
+fn rotation_vector(m: Mat3) -> Vec3 {
+    let q = Quat::from_mat3(&m).normalize();
+    let q = if q.w < 0.0 { -q } else { q };
+    let (axis, angle) = q.to_axis_angle();
+    if angle.is_finite() && axis.is_finite() {
+        axis * angle
+    } else {
+        Vec3::ZERO
+    }
+}
+
+/// Solve the symmetric positive definite 6×6 system `a x = b` (Cholesky).
+fn solve6(mut a: [[f32; 6]; 6], b: [f32; 6]) -> Option<[f32; 6]> {
+    for j in 0..6 {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if d <= 1e-12 || !d.is_finite() {
+            return None;
+        }
+        let d = d.sqrt();
+        a[j][j] = d;
+        for i in j + 1..6 {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s / d;
+        }
+    }
+    let mut y = [0.0f32; 6];
+    for i in 0..6 {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i][k] * y[k];
+        }
+        y[i] = s / a[i][i];
+    }
+    let mut x = [0.0f32; 6];
+    for i in (0..6).rev() {
+        let mut s = y[i];
+        for k in i + 1..6 {
+            s -= a[k][i] * x[k];
+        }
+        x[i] = s / a[i][i];
+    }
+    Some(x)
+}
+
+/// The convex hull of `pts` (Andrew's monotone chain), counter-clockwise in (x, z).
+fn convex_hull(pts: &[Vec2]) -> ([Vec2; MAX_CORNERS], usize) {
+    let mut p = [Vec2::ZERO; MAX_CORNERS];
+    let n = pts.len().min(MAX_CORNERS);
+    p[..n].copy_from_slice(&pts[..n]);
+    let p = &mut p[..n];
+    p.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let cross = |o: Vec2, a: Vec2, b: Vec2| (a - o).perp_dot(b - o);
+    let mut h = [Vec2::ZERO; 2 * MAX_CORNERS];
+    let mut k = 0;
+    for &q in p.iter() {
+        while k >= 2 && cross(h[k - 2], h[k - 1], q) <= 0.0 {
+            k -= 1;
+        }
+        h[k] = q;
+        k += 1;
+    }
+    let lower = k + 1;
+    for &q in p.iter().rev().skip(1) {
+        while k >= lower && cross(h[k - 2], h[k - 1], q) <= 0.0 {
+            k -= 1;
+        }
+        h[k] = q;
+        k += 1;
+    }
+    let len = k.saturating_sub(1).min(MAX_CORNERS);
+    let mut out = [Vec2::ZERO; MAX_CORNERS];
+    out[..len].copy_from_slice(&h[..len]);
+    (out, len)
+}
+
+/// Signed distance of `p` inside a counter-clockwise convex polygon: the smallest
+/// distance to an edge's line, positive inside (equal to the distance to the boundary
+/// there), negative outside. `-inf` for a degenerate polygon.
+pub fn polygon_margin(hull: &[Vec2], p: Vec2) -> f32 {
+    if hull.len() < 3 {
+        return f32::NEG_INFINITY;
+    }
+    let mut m = f32::INFINITY;
+    for i in 0..hull.len() {
+        let (v, w) = (hull[i], hull[(i + 1) % hull.len()]);
+        let e = w - v;
+        let nrm = Vec2::new(-e.y, e.x).normalize_or_zero();
+        m = m.min(nrm.dot(p - v));
+    }
+    m
+}
+
+/// The smallest-norm `s` with `n · s ≥ b` for every half-plane, or `None` if there is
+/// none (2-D: the optimum is 0, on one boundary, or at two boundaries' crossing).
+fn min_norm_feasible(planes: &[HalfPlane]) -> Option<Vec2> {
+    let ok = |s: Vec2| planes.iter().all(|p| p.n.dot(s) >= p.b - 1e-6);
+    if ok(Vec2::ZERO) {
+        return Some(Vec2::ZERO);
+    }
+    let mut best: Option<Vec2> = None;
+    let mut consider = |s: Vec2| {
+        if s.is_finite() && ok(s) && best.is_none_or(|b| s.length_squared() < b.length_squared()) {
+            best = Some(s);
+        }
+    };
+    for p in planes {
+        let l2 = p.n.length_squared();
+        if l2 > 1e-12 && p.b > 0.0 {
+            consider(p.n * (p.b / l2));
+        }
+    }
+    for i in 0..planes.len() {
+        for j in i + 1..planes.len() {
+            let (a, b) = (planes[i], planes[j]);
+            let det = a.n.perp_dot(b.n);
+            if det.abs() < 1e-9 {
+                continue;
+            }
+            // Solve a.n · s = a.b, b.n · s = b.b.
+            let s = Vec2::new(
+                (a.b * b.n.y - b.b * a.n.y) / det,
+                (a.n.x * b.b - b.n.x * a.b) / det,
+            );
+            consider(s);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hull_of_two_feet_is_their_outline() {
+        let pts = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+            Vec2::new(2.0, 0.0),
+            Vec2::new(3.0, 0.0),
+            Vec2::new(3.0, 1.0),
+            Vec2::new(2.0, 1.0),
+        ];
+        let (h, n) = convex_hull(&pts);
+        assert_eq!(n, 4, "{:?}", &h[..n]);
+        assert!((polygon_margin(&h[..n], Vec2::new(1.5, 0.5)) - 0.5).abs() < 1e-6);
+        assert!((polygon_margin(&h[..n], Vec2::new(-0.25, 0.5)) + 0.25).abs() < 1e-6);
+    }
+
+    #[test]
+    fn min_norm_shift_lands_on_the_nearest_boundary() {
+        // x ≥ 1 and z ≥ 2: the corner (1, 2).
+        let planes = [
+            HalfPlane { n: Vec2::X, b: 1.0 },
+            HalfPlane { n: Vec2::Y, b: 2.0 },
+        ];
+        let s = min_norm_feasible(&planes).unwrap();
+        assert!((s - Vec2::new(1.0, 2.0)).length() < 1e-5);
+        // Contradictory: x ≥ 1 and x ≤ 0.
+        let bad = [
+            HalfPlane { n: Vec2::X, b: 1.0 },
+            HalfPlane {
+                n: -Vec2::X,
+                b: 0.0,
+            },
+        ];
+        assert!(min_norm_feasible(&bad).is_none());
+    }
+
+    #[test]
+    fn cholesky_solves_a_spd_system() {
+        let mut a = [[0.0f32; 6]; 6];
+        for (i, row) in a.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if i == j {
+                    4.0
+                } else {
+                    1.0 / (1.0 + (i + j) as f32)
+                };
+            }
+        }
+        let b = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let x = solve6(a, b).unwrap();
+        for i in 0..6 {
+            let s: f32 = (0..6).map(|j| a[i][j] * x[j]).sum();
+            assert!((s - b[i]).abs() < 1e-4);
+        }
+    }
+}
