@@ -38,6 +38,10 @@
 //! Mounted rigs: [`Balance::apply`] does nothing and reports `active = false`.
 //! Allocation-free after [`Balance::new`].
 
+// The legs, their targets and support flags are parallel fixed-size arrays, and the
+// small dense solves index rows and columns: index loops read as the maths does.
+#![allow(clippy::needless_range_loop)]
+
 use crate::body::{BodyModel, Sole, Support};
 use crate::mapping::RigKinematics;
 use crate::rig::Rig;
@@ -59,16 +63,22 @@ const MAX_CORNERS: usize = 4 * MAX_SOLES;
 const MAX_LEG_JOINTS: usize = 8;
 
 /// Leg IK iterations per target.
-const IK_ITERATIONS: usize = 8;
+const IK_ITERATIONS: usize = 10;
 
 /// Rounds of trunk shift + leg IK to bring the COM to its target.
-const COM_ROUNDS: usize = 4;
+const COM_ROUNDS: usize = 6;
 
-/// The COM is at its target within this (m).
-const COM_TOLERANCE_M: f32 = 2e-4;
+/// The largest shift of the trunk over the feet balance makes (m): beyond it the pose is
+/// the dance's no longer, and the legs' reach ends.
+const MAX_SHIFT_M: f32 = 0.05;
 
-/// Margin fallbacks tried when the full margin is infeasible (m).
-const MARGIN_FALLBACKS: [f32; 7] = [0.0075, 0.005, 0.0025, 0.0, -0.005, -0.01, -0.02];
+/// The COM is at its target within this (m). Tight: the ZMP moves by
+/// `h / (g dt²)` ≈ 20 times any COM error.
+const COM_TOLERANCE_M: f32 = 2e-5;
+
+/// The COM target aims this much further inside than the required margin, so the
+/// residual of the IK does not eat the margin (m).
+const PLAN_SLACK_M: f32 = 0.003;
 
 /// Settings of the balance stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -171,7 +181,6 @@ pub struct Balance {
 struct Eval {
     /// COM relative to the anchor (x, height above floor, z).
     com_rel: Vec3,
-    zmp: Vec2,
     com_margin: f32,
     zmp_margin: f32,
     hull: [Vec2; MAX_CORNERS],
@@ -284,7 +293,9 @@ impl Balance {
         let mut floor = f32::INFINITY;
         for (k, leg) in self.legs.iter().enumerate() {
             let l = leg.sole.link;
-            heights[k] = (self.pos[l] + self.rot[l] * leg.sole.center()).y;
+            // The sole's height once flat: under the ankle point, whatever the tilt, so
+            // flattening turns the foot about the ankle without lengthening the leg.
+            heights[k] = (self.pos[l] + self.rot[l] * leg.sole.ankle).y - leg.sole.below_m;
             floor = floor.min(heights[k]);
         }
         let prev_support = self.supporting;
@@ -295,6 +306,19 @@ impl Balance {
                 self.cfg.support_enter_m
             };
             self.supporting[k] = heights[k] - floor <= band;
+        }
+        // Weight first, then the step: a foot may leave the floor only when the COM is
+        // already over the feet that stay (else it stays down and carries weight).
+        if self.supporting != prev_support
+            && (0..self.legs.len()).any(|k| prev_support[k] && !self.supporting[k])
+        {
+            let c = self.body.com_world(&self.rot, &self.pos);
+            let (hull, len) = self.support_hull(&self.supporting);
+            if polygon_margin(&hull[..len], Vec2::new(c.x, c.z)) < self.cfg.margin_m {
+                for k in 0..self.legs.len() {
+                    self.supporting[k] |= prev_support[k];
+                }
+            }
         }
         // Support feet's targets: the dance's horizontal position and yaw, flat, on the floor.
         let mut targets = [(Vec3::ZERO, Mat3::IDENTITY); MAX_SOLES];
@@ -327,11 +351,11 @@ impl Balance {
         let mut eval = self.evaluate(floor);
         let margin_before = eval.com_margin.min(eval.zmp_margin);
         let dance_com = Vec2::new(eval.com_rel.x, eval.com_rel.z);
-        let goal = self.com_target(&eval, self.cfg.margin_m);
+        let goal = self.com_target(&eval, self.cfg.margin_m + PLAN_SLACK_M);
         let mut shift = Vec2::ZERO;
         if (goal - dance_com).length() > COM_TOLERANCE_M {
             // Move the trunk over the feet until the COM is at its target.
-            shift = goal - dance_com;
+            shift = (goal - dance_com).clamp_length_max(MAX_SHIFT_M);
             for _ in 0..COM_ROUNDS {
                 for k in 0..self.legs.len() {
                     if self.supporting[k] {
@@ -346,7 +370,7 @@ impl Balance {
                 if err.length() < COM_TOLERANCE_M {
                     break;
                 }
-                shift += err;
+                shift = (shift + err).clamp_length_max(MAX_SHIFT_M);
             }
         }
         self.shift = shift;
@@ -437,6 +461,24 @@ impl Balance {
         }
     }
 
+    /// The convex hull (world x, z) of the soles in `set` at the current link poses.
+    fn support_hull(&self, set: &[bool; MAX_SOLES]) -> ([Vec2; MAX_CORNERS], usize) {
+        let mut pts = [Vec2::ZERO; MAX_CORNERS];
+        let mut m = 0;
+        for (k, leg) in self.legs.iter().enumerate() {
+            if set[k] {
+                let l = leg.sole.link;
+                for c in leg.sole.corners() {
+                    // Flat: the corner under the ankle point, the foot's yaw kept.
+                    let w = self.pos[l] + self.rot[l] * c;
+                    pts[m] = Vec2::new(w.x, w.z);
+                    m += 1;
+                }
+            }
+        }
+        convex_hull(&pts[..m])
+    }
+
     /// COM, ZMP, polygon and margins at the current link poses.
     fn evaluate(&self, floor: f32) -> Eval {
         let mut pts = [Vec2::ZERO; MAX_CORNERS];
@@ -463,7 +505,6 @@ impl Balance {
         let zmp = zmp_of(com_rel, accel);
         Eval {
             com_rel,
-            zmp,
             com_margin: polygon_margin(&hull[..hull_len], Vec2::new(com_rel.x, com_rel.z)),
             zmp_margin: polygon_margin(&hull[..hull_len], zmp),
             hull,
@@ -488,13 +529,15 @@ impl Balance {
     /// the capture point are affine in this frame's COM (the earlier frames are
     /// commanded already), so this is a two-variable quadratic programme over
     /// half-planes. Keeping the capture point inside keeps the COM stoppable inside: the
-    /// ZMP can follow it. When the full margin is infeasible, the largest of
-    /// [`MARGIN_FALLBACKS`] that is; then without the capture point; then the COM alone.
+    /// ZMP can follow it. When the full margin is infeasible (the COM must be brought
+    /// back), the ZMP may use the whole polygon; when that is too, the point nearest the
+    /// dance with the largest common margin of the three (a small linear programme).
+    /// Before any motion, the COM alone (static balance).
     fn com_target(&self, e: &Eval, margin: f32) -> Vec2 {
         let dt = 1.0 / self.cfg.fps;
         let cd = Vec2::new(e.com_rel.x, e.com_rel.z);
         let hull = &e.hull[..e.hull_len];
-        if hull.len() < 3 || self.history_len == 0 {
+        if hull.len() < 3 {
             return cd;
         }
         let h = e.com_rel.y.max(0.01);
@@ -502,7 +545,12 @@ impl Balance {
         let kappa = h / (g * dt * dt);
         let beta = 1.0 / ((GRAVITY_M_S2 / h).sqrt() * dt);
         let xz = |v: Vec3| Vec2::new(v.x, v.z);
-        let (c1, c2) = (xz(self.history[HISTORY - 1]), xz(self.history[HISTORY - 2]));
+        // Before any frame the rig is taken to be at rest where the dance starts.
+        let (c1, c2) = if self.history_len == 0 {
+            (cd, cd)
+        } else {
+            (xz(self.history[HISTORY - 1]), xz(self.history[HISTORY - 2]))
+        };
         // Each point is `gain · c + offset` for this frame's COM c = cd + s.
         let points = [
             (1.0, Vec2::ZERO),
@@ -510,33 +558,54 @@ impl Balance {
             (1.0 + beta, -beta * c1),
         ];
         let mut planes = [HalfPlane::default(); 3 * MAX_CORNERS];
+        // `m` for the COM and the capture point, `m_zmp` for the ZMP.
+        let build2 =
+            |m: f32, m_zmp: f32, which: usize, planes: &mut [HalfPlane; 3 * MAX_CORNERS]| {
+                let mut k = 0;
+                for i in 0..hull.len() {
+                    let (v, w) = (hull[i], hull[(i + 1) % hull.len()]);
+                    let d = w - v;
+                    let nrm = Vec2::new(-d.y, d.x).normalize_or_zero();
+                    for (p, &(gain, off)) in points[..which].iter().enumerate() {
+                        let mp = if p == 1 { m_zmp } else { m };
+                        // n·(gain (cd + s) + off) ≥ n·v + m
+                        planes[k] = HalfPlane {
+                            n: nrm * gain,
+                            b: nrm.dot(v) + mp - nrm.dot(cd * gain + off),
+                        };
+                        k += 1;
+                    }
+                }
+                k
+            };
         let build = |m: f32, which: usize, planes: &mut [HalfPlane; 3 * MAX_CORNERS]| {
-            let mut k = 0;
-            for i in 0..hull.len() {
-                let (v, w) = (hull[i], hull[(i + 1) % hull.len()]);
-                let d = w - v;
-                let nrm = Vec2::new(-d.y, d.x).normalize_or_zero();
-                for &(gain, off) in &points[..which] {
-                    // n·(gain (cd + s) + off) ≥ n·v + m
-                    planes[k] = HalfPlane {
-                        n: nrm * gain,
-                        b: nrm.dot(v) + m - nrm.dot(cd * gain + off),
-                    };
-                    k += 1;
-                }
-            }
-            k
+            build2(m, m, which, planes)
         };
-        for which in [3, 2] {
-            for m in std::iter::once(margin).chain(MARGIN_FALLBACKS) {
-                let k = build(m, which, &mut planes);
-                if let Some(s) = min_norm_feasible(&planes[..k]) {
-                    return cd + s;
-                }
+        if self.history_len == 0 {
+            // No motion yet: static balance (the COM alone).
+            let k = build(margin, 1, &mut planes);
+            return cd + min_norm_feasible(&planes[..k]).unwrap_or(Vec2::ZERO);
+        }
+        let k = build(margin, 3, &mut planes);
+        if let Some(s) = min_norm_feasible(&planes[..k]) {
+            return cd + s;
+        }
+        // Recovering: the ZMP may come nearer the edge (the whole polygon at the last) to
+        // bring the COM back inside.
+        for f in [0.9, 0.8, 0.6, 0.4, 0.2, 0.0] {
+            let k = build2(margin, f * margin, 3, &mut planes);
+            if let Some(s) = min_norm_feasible(&planes[..k]) {
+                return cd + s;
             }
         }
-        let k = build(margin, 1, &mut planes);
-        cd + min_norm_feasible(&planes[..k]).unwrap_or(Vec2::ZERO)
+        // Infeasible: find the largest common margin of the COM, ZMP and capture point,
+        // then the point nearest the dance with (nearly) that margin.
+        let k = build(0.0, 3, &mut planes);
+        let Some((best, s_best)) = maximin(&planes[..k]) else {
+            return cd;
+        };
+        let k = build(best - 5e-4, 3, &mut planes);
+        cd + min_norm_feasible(&planes[..k]).unwrap_or(s_best)
     }
 
     /// Damped least-squares IK of leg `k` toward the foot link pose (`p`, `r`).
@@ -550,7 +619,7 @@ impl Balance {
             let (fp, fr) = (self.pos[foot], self.rot[foot]);
             let ep = (p - fp) * POS_SCALE;
             let eo = rotation_vector(r * fr.transpose());
-            if ep.length() < 1e-4 * POS_SCALE && eo.length() < 2e-4 {
+            if ep.length() < 1e-5 * POS_SCALE && eo.length() < 5e-5 {
                 break;
             }
             let e = [ep.x, ep.y, ep.z, eo.x, eo.y, eo.z];
@@ -722,6 +791,61 @@ fn min_norm_feasible(planes: &[HalfPlane]) -> Option<Vec2> {
                 (a.n.x * b.b - b.n.x * a.b) / det,
             );
             consider(s);
+        }
+    }
+    best
+}
+
+/// The margin `t` and point `s` maximising `t` with `n · s − b ≥ t |n|` for every half-plane (the largest
+/// common margin, each plane's margin in its own point's metres), `|s|` bounded by
+/// [`MAX_SHIFT_M`]:
+/// the best vertex of three active constraints. `None` without planes.
+fn maximin(planes: &[HalfPlane]) -> Option<(f32, Vec2)> {
+    let scaled = |p: &HalfPlane| {
+        let l = p.n.length().max(1e-9);
+        (p.n / l, p.b / l)
+    };
+    let margin_of = |s: Vec2| {
+        planes
+            .iter()
+            .map(|p| {
+                let (n, b) = scaled(p);
+                n.dot(s) - b
+            })
+            .fold(f32::INFINITY, f32::min)
+    };
+    let mut best: Option<(f32, Vec2)> = None;
+    let mut consider = |s: Vec2| {
+        if s.is_finite() && s.length() <= MAX_SHIFT_M {
+            let m = margin_of(s);
+            if best
+                .is_none_or(|(bm, bs)| m > bm + 1e-7 || (m > bm - 1e-7 && s.length() < bs.length()))
+            {
+                best = Some((m, s));
+            }
+        }
+    };
+    consider(Vec2::ZERO);
+    let n = planes.len();
+    for i in 0..n {
+        for j in i + 1..n {
+            // Two planes equally tight: n_i·s − b_i = n_j·s − b_j, with a third.
+            for k in j + 1..n {
+                let (ni, bi) = scaled(&planes[i]);
+                let (nj, bj) = scaled(&planes[j]);
+                let (nk, bk) = scaled(&planes[k]);
+                // (ni − nj)·s = bi − bj ; (ni − nk)·s = bi − bk
+                let (a1, c1) = (ni - nj, bi - bj);
+                let (a2, c2) = (ni - nk, bi - bk);
+                let det = a1.perp_dot(a2);
+                if det.abs() < 1e-9 {
+                    continue;
+                }
+                consider(Vec2::new(
+                    (c1 * a2.y - c2 * a1.y) / det,
+                    (a1.x * c2 - a2.x * c1) / det,
+                ));
+            }
         }
     }
     best

@@ -336,9 +336,9 @@ impl SelfCollision {
                 lo = mid;
             }
         }
-        for i in 0..n {
+        for (i, a) in angles_deg.iter_mut().enumerate().take(n) {
             let v = self.corrected[i] + hi * (self.last_safe[i] - self.corrected[i]);
-            angles_deg[i] = v.clamp(self.min_deg[i], self.max_deg[i]);
+            *a = v.clamp(self.min_deg[i], self.max_deg[i]);
         }
         if hi < 1.0 {
             best_d

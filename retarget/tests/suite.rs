@@ -1,6 +1,7 @@
 //! Every integration test of this crate, linked into one test binary (one link instead
 //! of one per file; see ARCHITECTURE.md, "Rules that hold").
 
+mod body_safety;
 mod bvh_import;
 mod bvh_parse;
 mod bvh_retarget;

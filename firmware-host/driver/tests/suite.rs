@@ -10,3 +10,4 @@ mod output_control;
 mod output_limits;
 mod output_loop;
 mod output_simbus;
+mod show_balance;

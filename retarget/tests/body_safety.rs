@@ -1,0 +1,296 @@
+//! The body-safety stage: self-collision (capsule distances, the nearest safe pose) and
+//! balance (flat soles, COM and ZMP inside the support polygon, safe stand).
+
+use retarget::balance::{Balance, BalanceConfig};
+use retarget::collision::{SelfCollision, CLEARANCE_M};
+use retarget::rig::Rig;
+use retarget::safety::{BodySafety, SafetyConfig};
+
+fn humanoid() -> Rig {
+    Rig::open("humanoid20").unwrap()
+}
+
+fn servo(rig: &Rig, name: &str) -> usize {
+    rig.servo_by_name(name).unwrap().0
+}
+
+fn stand(rig: &Rig) -> Vec<f32> {
+    rig.pose_deg("stand").unwrap().to_vec()
+}
+
+fn in_limits(rig: &Rig, pose: &[f32]) -> bool {
+    rig.servos
+        .iter()
+        .zip(pose)
+        .all(|(s, d)| d.is_finite() && *d >= s.min_deg && *d <= s.max_deg)
+}
+
+/// A deterministic pseudo-random pose inside the limits.
+fn random_pose(rig: &Rig, seed: u64) -> Vec<f32> {
+    let mut x = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    rig.servos
+        .iter()
+        .map(|s| {
+            x ^= x >> 33;
+            x = x.wrapping_mul(0xff51afd7ed558ccd);
+            x ^= x >> 29;
+            let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+            s.min_deg + (s.max_deg - s.min_deg) * u as f32
+        })
+        .collect()
+}
+
+#[test]
+fn an_arm_folded_through_the_trunk_is_pushed_out_to_the_clearance() {
+    let rig = humanoid();
+    let mut c = SelfCollision::new(&rig).unwrap();
+    let mut pose = stand(&rig);
+    // The left arm swung forward and the forearm folded back across the chest.
+    pose[servo(&rig, "left_shoulder_roll")] = 0.0;
+    pose[servo(&rig, "left_shoulder_pitch")] = 90.0;
+    pose[servo(&rig, "left_elbow")] = 140.0;
+    let (before, pair) = c.min_distance(&pose);
+    assert!(before < -0.01, "the test pose must collide: {before}");
+    let forearm = servo(&rig, "left_elbow") + 1;
+    assert_eq!(pair, Some((0, forearm)), "the forearm is in the trunk");
+    let original = pose.clone();
+    let r = c.apply(&mut pose);
+    assert!(r.corrected && r.min_distance_before_m < -0.01, "{r:?}");
+    let (after, _) = c.min_distance(&pose);
+    assert!(after >= CLEARANCE_M, "{after} m after correction ({r:?})");
+    assert!((r.min_distance_m - after).abs() < 1e-6);
+    assert!(in_limits(&rig, &pose), "{pose:?}");
+    // The joints nearest the contacts fix them: the other arm and the legs stay.
+    for (i, (a, b)) in pose.iter().zip(&original).enumerate() {
+        let name = &rig.servos[i].name;
+        if name.starts_with("right_")
+            || name.contains("hip")
+            || name.contains("knee")
+            || name.contains("ankle")
+        {
+            assert_eq!(a, b, "servo {name} moved");
+        }
+    }
+    // Near the nearest safe pose: the change is a fraction of the fold, not a reset.
+    assert!(r.moved_deg > 0.5 && r.moved_deg < 60.0, "{}", r.moved_deg);
+}
+
+#[test]
+fn a_safe_pose_is_left_bit_identical() {
+    let rig = humanoid();
+    let mut c = SelfCollision::new(&rig).unwrap();
+    for pose in [
+        stand(&rig),
+        rig.rest_pose_deg(),
+        rig.pose_deg("arms_up").unwrap().to_vec(),
+    ] {
+        let (d, _) = c.min_distance(&pose);
+        assert!(d >= CLEARANCE_M, "{d}");
+        let mut p = pose.clone();
+        let r = c.apply(&mut p);
+        assert!(!r.corrected);
+        assert_eq!(
+            p.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            pose.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+    }
+}
+
+#[test]
+fn corrections_respect_the_joint_limits_and_reach_the_clearance() {
+    for name in ["humanoid20", "puppet"] {
+        let rig = Rig::open(name).unwrap();
+        let mut c = SelfCollision::new(&rig).unwrap();
+        let mut corrected = 0;
+        for seed in 0..300 {
+            let mut pose = random_pose(&rig, seed);
+            let r = c.apply(&mut pose);
+            assert!(in_limits(&rig, &pose), "{name} seed {seed}: {pose:?}");
+            if r.corrected {
+                corrected += 1;
+                let (d, _) = c.min_distance(&pose);
+                assert!(d >= CLEARANCE_M, "{name} seed {seed}: {d} ({r:?})");
+            }
+        }
+        // Random poses of the humanoid collide often: the correction is exercised.
+        if name == "humanoid20" {
+            assert!(corrected > 10, "{name}: only {corrected} of 300 collided");
+        }
+    }
+}
+
+/// Runs a fresh balance stage standing (the `stand` pose) for a second, then `frames`
+/// copies of `pose`, the dance moving there over one second; the last report.
+fn hold(rig: &Rig, pose: &[f32], frames: usize) -> (Vec<f32>, retarget::balance::BalanceReport) {
+    let mut b = Balance::new(rig, BalanceConfig::default()).unwrap();
+    let start = stand(rig);
+    let mut out = pose.to_vec();
+    let mut last = Default::default();
+    for t in 0..60 + frames {
+        let w = ((t as f32 - 30.0) / 30.0).clamp(0.0, 1.0);
+        for ((o, a), b) in out.iter_mut().zip(&start).zip(pose) {
+            *o = a + w * (b - a);
+        }
+        last = b.apply(&mut out);
+        if std::env::var("BAL_DEBUG").is_ok() {
+            eprintln!(
+                "{t} {:.1} com {:.1} zmp {:.1} before {:.1} ss {}",
+                last.margin_m * 1e3,
+                last.com_margin_m * 1e3,
+                last.zmp_margin_m * 1e3,
+                last.margin_before_m * 1e3,
+                last.safe_stand
+            );
+        }
+    }
+    (out, last)
+}
+
+#[test]
+fn a_crouch_with_its_ankles_off_flat_gets_flat_soles() {
+    let rig = humanoid();
+    let mut pose = stand(&rig);
+    // The first crouch: hips and knees bent, the ankles ~3° off flat (flat is
+    // ankle pitch = knee − hip pitch on this rig).
+    for side in ["left", "right"] {
+        pose[servo(&rig, &format!("{side}_hip_pitch"))] = 25.0;
+        pose[servo(&rig, &format!("{side}_knee"))] = 50.0;
+        pose[servo(&rig, &format!("{side}_ankle_pitch"))] = 22.0;
+        pose[servo(&rig, &format!("{side}_ankle_roll"))] = 2.0;
+    }
+    let (out, r) = hold(&rig, &pose, 10);
+    assert!(r.active && r.intervened, "{r:?}");
+    assert_eq!(r.support_mask, 0b11, "both feet carry weight");
+    assert!(r.sole_tilt_deg < 0.5, "{r:?}");
+    assert!(r.sole_height_m < 1e-3, "{r:?}");
+    assert!(r.margin_m >= 0.01, "{r:?}");
+    assert!(!r.safe_stand);
+    assert!(in_limits(&rig, &out));
+    // Hips and knees keep the crouch: the change is small.
+    assert!(r.leg_deg_moved < 3.0, "{r:?}");
+    // The arms and head are never touched.
+    for i in 0..8 {
+        assert_eq!(out[i], pose[i]);
+    }
+}
+
+#[test]
+fn a_lean_with_the_com_outside_is_brought_inside_with_the_margin() {
+    let rig = humanoid();
+    let mut pose = stand(&rig);
+    // Both arms straight forward and the trunk leaning over the toes: the straight legs
+    // swung back 8° (the feet behind the trunk), the ankles keeping the soles flat —
+    // the COM short of the margin at the toes.
+    for side in ["left", "right"] {
+        pose[servo(&rig, &format!("{side}_shoulder_roll"))] = 0.0;
+        pose[servo(&rig, &format!("{side}_shoulder_pitch"))] = 90.0;
+        pose[servo(&rig, &format!("{side}_elbow"))] = 0.0;
+        pose[servo(&rig, &format!("{side}_hip_pitch"))] = -8.0;
+        pose[servo(&rig, &format!("{side}_knee"))] = 0.0;
+        pose[servo(&rig, &format!("{side}_ankle_pitch"))] = 8.0;
+    }
+    let mut b = Balance::new(&rig, BalanceConfig::default()).unwrap();
+    let mut out = pose.clone();
+    let first = b.apply(&mut out);
+    assert!(
+        first.margin_before_m < 0.01,
+        "the test pose must need balance: {first:?}"
+    );
+    let (out, r) = hold(&rig, &pose, 60);
+    assert!(r.margin_m >= 0.01, "{r:?}");
+    assert!(r.com_margin_m >= 0.01 && r.zmp_margin_m >= 0.01, "{r:?}");
+    assert!(r.sole_tilt_deg < 0.5 && !r.safe_stand, "{r:?}");
+    assert!(in_limits(&rig, &out));
+}
+
+#[test]
+fn a_foot_lifted_before_the_weight_is_over_the_other_stays_down() {
+    let rig = humanoid();
+    let mut pose = stand(&rig);
+    // The left foot lifted 3 cm with the trunk still between the feet: standing on the
+    // right foot alone would put the COM outside it, so the left keeps carrying weight.
+    pose[servo(&rig, "left_hip_pitch")] = 25.0;
+    pose[servo(&rig, "left_knee")] = 45.0;
+    pose[servo(&rig, "left_ankle_pitch")] = 20.0;
+    let (out, r) = hold(&rig, &pose, 60);
+    assert_eq!(r.support_mask, 0b11, "{r:?}");
+    assert!(r.sole_tilt_deg < 0.5 && r.sole_height_m < 1e-3, "{r:?}");
+    assert!(r.margin_m >= 0.01 && !r.safe_stand, "{r:?}");
+    assert!(r.intervened && in_limits(&rig, &out));
+}
+
+#[test]
+fn an_impossible_pose_asks_for_the_safe_stand() {
+    let rig = humanoid();
+    let mut pose = stand(&rig);
+    // Both legs swung forward nearly horizontal: no ankle can make a sole flat.
+    for side in ["left", "right"] {
+        pose[servo(&rig, &format!("{side}_hip_pitch"))] = 100.0;
+        pose[servo(&rig, &format!("{side}_knee"))] = 0.0;
+        pose[servo(&rig, &format!("{side}_ankle_pitch"))] = 0.0;
+    }
+    let (_, r) = hold(&rig, &pose, 3);
+    assert!(r.safe_stand, "{r:?}");
+    // The stage then goes to the stand pose and stays there.
+    let mut s = BodySafety::new(&rig, SafetyConfig::default()).unwrap();
+    let target = stand(&rig);
+    let mut out = pose.clone();
+    for _ in 0..200 {
+        out.copy_from_slice(&pose);
+        let f = s.apply(&mut out);
+        assert!(in_limits(&rig, &out));
+        assert!(f.safe_stand);
+    }
+    for (o, t) in out.iter().zip(&target) {
+        assert!((o - t).abs() < 0.05, "{out:?}");
+    }
+    assert_eq!(s.stats().safe_stand_from, Some(0));
+}
+
+#[test]
+fn a_faulted_servo_sends_a_standing_rig_to_the_safe_stand_but_not_a_puppet() {
+    let rig = humanoid();
+    let mut s = BodySafety::new(&rig, SafetyConfig::default()).unwrap();
+    let mut p = stand(&rig);
+    assert!(!s.apply(&mut p).safe_stand);
+    s.servo_faulted();
+    assert!(s.apply(&mut p).safe_stand);
+    let puppet = Rig::open("puppet").unwrap();
+    let mut s = BodySafety::new(&puppet, SafetyConfig::default()).unwrap();
+    s.servo_faulted();
+    let mut p = puppet.rest_pose_deg();
+    assert!(!s.apply(&mut p).safe_stand);
+}
+
+#[test]
+fn a_mounted_rig_is_never_balanced() {
+    let rig = Rig::open("puppet").unwrap();
+    let mut b = Balance::new(&rig, BalanceConfig::default()).unwrap();
+    assert!(!b.is_active());
+    for seed in 0..50 {
+        let pose = random_pose(&rig, seed);
+        let mut out = pose.clone();
+        let r = b.apply(&mut out);
+        assert!(!r.active && !r.intervened);
+        assert_eq!(out, pose);
+    }
+    let s = BodySafety::new(&rig, SafetyConfig::default()).unwrap();
+    assert!(!s.balances() && s.checks_collisions());
+}
+
+#[test]
+fn the_stand_pose_is_balanced_as_it_is() {
+    let rig = humanoid();
+    let pose = stand(&rig);
+    let (out, r) = hold(&rig, &pose, 5);
+    assert!(r.margin_m >= 0.01 && r.sole_tilt_deg < 0.5, "{r:?}");
+    // Its soles are flat already: balance changes it by hundredths of a degree at most.
+    let moved: f32 = out
+        .iter()
+        .zip(&pose)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max);
+    assert!(moved < 0.1, "{moved}");
+}
