@@ -10,30 +10,35 @@
 //! 1. **Frame.** The trunk (base link) is held upright: the rig has no waist joint, so
 //!    the world is the base frame (Y up) and the floor is horizontal in it. The floor's
 //!    height is the lowest sole centre of the commanded pose.
-//! 2. **Support.** A sole whose centre is within [`BalanceConfig::support_enter_m`] of
-//!    the floor carries weight (within [`BalanceConfig::support_exit_m`] once it did:
-//!    hysteresis, so a foot grazing the band does not flicker). The others are stepping
-//!    and keep the dance's angles.
+//! 2. **Support.** A sole whose flat height (under its ankle point) is within
+//!    [`BalanceConfig::support_enter_m`] of the floor carries weight (within
+//!    [`BalanceConfig::support_exit_m`] once it did: hysteresis, so a foot grazing the
+//!    band does not flicker). Weight first, then the step: a foot the dance lifts leaves
+//!    the floor only once the COM is already [`BalanceConfig::margin_m`] inside the
+//!    soles that stay; until then it is held on the floor. Lifted feet keep the dance's
+//!    angles.
 //! 3. **Leg task.** Each support foot gets a target pose: flat (its yaw kept), its sole
 //!    on the floor, its horizontal position the dance's. A damped least-squares
-//!    inverse kinematics on the leg's own joints (hip, knee, ankle) reaches it within the
-//!    joint limits. A flat foot already on the floor is left where it is: only the tilt
-//!    and the height the dance got wrong are corrected.
-//! 4. **COM and ZMP.** The COM comes from the body model ([`BodyModel::com_world`]); the
-//!    ZMP from the cart-table model, `zmp = c − (c_y − floor) · a / (g + a_y)`, with the
-//!    COM's acceleration `a` estimated from the last five commanded poses (a five-point
-//!    quadratic least-squares fit, Savitzky–Golay, in a frame fixed to the support feet).
-//!    Both must lie [`BalanceConfig::margin_m`] inside the support polygon (the convex
-//!    hull of the support soles' corners). If not, the smallest horizontal shift of the
-//!    COM that satisfies both (a two-variable quadratic programme over the polygon's
-//!    half-planes; the ZMP is affine in the current COM) is made by moving the trunk over
-//!    the feet: the support feet's targets move the other way and the leg IK runs again
-//!    (three rounds). When no shift satisfies the full margin, the largest margin that
-//!    can be had is taken.
-//! 5. **Safe stand.** When the feet cannot be made flat (joint limits), or even the best
-//!    shift leaves the COM outside the polygon or the ZMP more than
-//!    [`BalanceConfig::zmp_give_up_m`] outside it, the report says
-//!    [`BalanceReport::safe_stand`]: the caller must take the rig to its stand pose.
+//!    inverse kinematics on the leg's own joints (hip, knee, ankle; 6-D foot pose) reaches
+//!    it within the joint limits. A flat foot already on the floor is left where it is.
+//! 4. **COM, ZMP, capture point.** The COM comes from the body model
+//!    ([`BodyModel::com_world`]); the ZMP from the cart-table model,
+//!    `zmp = c − (c_y − floor) · a / (g + a_y)`, with the COM's acceleration `a` the
+//!    backward second difference over this frame and the two commanded before (in a frame
+//!    fixed to the support feet); the capture point `ξ = c + ċ/ω`, `ω = √(g/h)`. All
+//!    three must lie [`BalanceConfig::margin_m`] inside the support polygon (the convex
+//!    hull of the support soles). The earlier frames are commanded already, so the ZMP
+//!    and ξ are affine in this frame's COM: the COM target nearest the dance's is a
+//!    two-variable quadratic programme over the polygon's half-planes, reached by moving
+//!    the trunk over the feet (the support feet's targets move the other way and the leg
+//!    IK runs again, up to six rounds, to 0.02 mm: the ZMP moves ~20× any COM error).
+//!    When the full margin is infeasible (the dance has to be pulled back), the ZMP may
+//!    come nearer the edge first; then the largest common margin is taken. The trunk
+//!    shift is at most [`MAX_SHIFT_M`].
+//! 5. **Safe stand.** When the soles cannot be made flat (joint limits), the COM ends
+//!    outside the polygon, or the ZMP more than [`BalanceConfig::zmp_give_up_m`] outside
+//!    it, the report says [`BalanceReport::safe_stand`]: the caller must take the rig to
+//!    its stand pose.
 //!
 //! Mounted rigs: [`Balance::apply`] does nothing and reports `active = false`.
 //! Allocation-free after [`Balance::new`].
@@ -70,7 +75,7 @@ const COM_ROUNDS: usize = 6;
 
 /// The largest shift of the trunk over the feet balance makes (m): beyond it the pose is
 /// the dance's no longer, and the legs' reach ends.
-const MAX_SHIFT_M: f32 = 0.05;
+pub const MAX_SHIFT_M: f32 = 0.05;
 
 /// The COM is at its target within this (m). Tight: the ZMP moves by
 /// `h / (g dt²)` ≈ 20 times any COM error.
@@ -123,8 +128,10 @@ pub struct BalanceReport {
     pub zmp_margin_m: f32,
     /// The margin the dance's own pose had, its soles made flat but the COM not moved.
     pub margin_before_m: f32,
-    /// Whether the pose was changed.
+    /// Whether the pose was changed (soles made flat or put on the floor, or the COM moved).
     pub intervened: bool,
+    /// Whether the COM had to be moved (beyond flattening the soles).
+    pub com_shifted: bool,
     /// Mean absolute change of the leg joints (degrees).
     pub leg_deg_moved: f32,
     /// Largest tilt of a support sole from flat after correction (degrees).
@@ -422,6 +429,7 @@ impl Balance {
             zmp_margin_m: eval.zmp_margin,
             margin_before_m: margin_before,
             intervened,
+            com_shifted: shift != Vec2::ZERO,
             leg_deg_moved: moved / self.leg_joint_count.max(1) as f32,
             sole_tilt_deg: tilt,
             sole_height_m: height,

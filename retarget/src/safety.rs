@@ -72,9 +72,13 @@ pub struct SafetyStats {
     pub balance_frames: u64,
     /// Frames balance changed.
     pub balance_intervened: u64,
+    /// Frames balance had to move the COM (not only flatten the soles).
+    pub balance_com_shifted: u64,
     /// Smallest balance margin (m).
     pub margin_min_m: f32,
-    /// Smallest margin of the dance's own poses (soles flat, COM not moved) (m).
+    /// Smallest margin of the dance's poses with their soles made flat but the COM not
+    /// moved, each after the frames commanded before it (m): how far the dance alone
+    /// would have been from the margin.
     pub margin_before_min_m: f32,
     /// Frames whose margin is below the required one.
     pub margin_short_frames: u64,
@@ -99,6 +103,7 @@ impl Default for SafetyStats {
             collision_min_distance_m: f32::INFINITY,
             balance_frames: 0,
             balance_intervened: 0,
+            balance_com_shifted: 0,
             margin_min_m: f32::INFINITY,
             margin_before_min_m: f32::INFINITY,
             margin_short_frames: 0,
@@ -134,6 +139,9 @@ impl SafetyStats {
         self.balance_frames += 1;
         if b.intervened {
             self.balance_intervened += 1;
+        }
+        if b.com_shifted {
+            self.balance_com_shifted += 1;
         }
         self.margin_min_m = self.margin_min_m.min(b.margin_m);
         self.margin_before_min_m = self.margin_before_min_m.min(b.margin_before_m);

@@ -134,16 +134,6 @@ fn hold(rig: &Rig, pose: &[f32], frames: usize) -> (Vec<f32>, retarget::balance:
             *o = a + w * (b - a);
         }
         last = b.apply(&mut out);
-        if std::env::var("BAL_DEBUG").is_ok() {
-            eprintln!(
-                "{t} {:.1} com {:.1} zmp {:.1} before {:.1} ss {}",
-                last.margin_m * 1e3,
-                last.com_margin_m * 1e3,
-                last.zmp_margin_m * 1e3,
-                last.margin_before_m * 1e3,
-                last.safe_stand
-            );
-        }
     }
     (out, last)
 }

@@ -78,12 +78,13 @@ fn the_default_show_stands_on_flat_soles_with_a_centimetre_of_margin() {
     let leg_mean = leg_sum / (motion.num_frames() * legs.len()) as f64;
     println!(
         "default show on humanoid20: {} frames, margin min {:.1} mm, p5 {:.0} mm, \
-         intervened {} frames, leg joints moved {:.3}° mean ({:.3}° by the stage's count), \
-         max sole tilt {:.3}°, the dance's own margin min {:.1} mm",
+         intervened {} frames ({} moving the COM), leg joints moved {:.3}° mean ({:.3}° by the stage's count), \
+         max sole tilt {:.3}°, the dance's own margin min {:.1} mm (after the frames commanded before)",
         s.frames,
         s.margin_min_m * 1e3,
         s.margin_quantile_m(0.05).unwrap_or(f32::NAN) * 1e3,
         s.balance_intervened,
+        s.balance_com_shifted,
         leg_mean,
         s.leg_deg_mean(),
         s.max_sole_tilt_deg,

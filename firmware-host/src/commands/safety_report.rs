@@ -21,11 +21,12 @@ pub fn one_line(s: &SafetyStats) -> String {
     );
     if s.balance_frames > 0 {
         line += &format!(
-            "; balance margin min {:.1} mm, p5 {:.0} mm, intervened {} of {} frames, legs moved {:.2}° mean",
+            "; balance margin min {:.1} mm, p5 {:.0} mm, intervened {} of {} frames ({} moving the COM), legs moved {:.2}° mean",
             f64::from(s.margin_min_m) * 1e3,
             s.margin_quantile_m(0.05).map_or(f64::NAN, |m| f64::from(m) * 1e3),
             s.balance_intervened,
             s.balance_frames,
+            s.balance_com_shifted,
             s.leg_deg_mean()
         );
     }
@@ -50,6 +51,7 @@ pub fn summary_json(s: &SafetyStats, balance_on: bool) -> serde_json::Value {
             "on": balance_on,
             "frames": s.balance_frames,
             "frames_intervened": s.balance_intervened,
+            "frames_com_moved": s.balance_com_shifted,
             "margin_min_mm": mm(s.margin_min_m),
             "margin_p5_mm": s.margin_quantile_m(0.05).and_then(mm),
             "dance_margin_min_mm": mm(s.margin_before_min_m),
@@ -72,13 +74,13 @@ pub fn write_csv(path: &Path, frames: &[FrameSafety]) -> anyhow::Result<()> {
     let write = |w: &mut std::io::BufWriter<std::fs::File>| -> std::io::Result<()> {
         writeln!(
             w,
-            "frame,collision_corrected,min_distance_mm,balance_active,margin_mm,com_margin_mm,zmp_margin_mm,intervened,leg_deg_moved,sole_tilt_deg,support_mask,safe_stand"
+            "frame,collision_corrected,min_distance_mm,balance_active,margin_mm,com_margin_mm,zmp_margin_mm,intervened,com_moved,leg_deg_moved,sole_tilt_deg,support_mask,safe_stand"
         )?;
         for (i, f) in frames.iter().enumerate() {
             let b = &f.balance;
             writeln!(
                 w,
-                "{i},{},{:.2},{},{:.2},{:.2},{:.2},{},{:.3},{:.3},{},{}",
+                "{i},{},{:.2},{},{:.2},{:.2},{:.2},{},{},{:.3},{:.3},{},{}",
                 u8::from(f.collision.corrected),
                 f.final_min_distance_m * 1e3,
                 u8::from(b.active),
@@ -86,6 +88,7 @@ pub fn write_csv(path: &Path, frames: &[FrameSafety]) -> anyhow::Result<()> {
                 b.com_margin_m * 1e3,
                 b.zmp_margin_m * 1e3,
                 u8::from(b.intervened),
+                u8::from(b.com_shifted),
                 b.leg_deg_moved,
                 b.sole_tilt_deg,
                 b.support_mask,
