@@ -140,3 +140,29 @@ fn a_missing_input_file_is_one_line_and_a_non_zero_exit() {
     assert!(err.contains("nope.wav"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// alsa-lib prints its own "ALSA lib …" lines to stderr when a device lookup fails (about
+/// ten of them on a box with no sound card, before mathdance's one-line error); they go to
+/// the log instead. With a sound card the short show runs and the check still holds.
+#[test]
+fn the_default_input_never_prints_alsa_library_lines() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let o = mathdance()
+        .args([
+            "live",
+            "--bus",
+            "sim",
+            "--duration",
+            "0.5",
+            "--no-preview",
+            "--out-dir",
+        ])
+        .arg(dir.path())
+        .output()
+        .expect("run mathdance");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("ALSA lib"), "{err}");
+    if !o.status.success() {
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}

@@ -29,9 +29,15 @@ fn describe(cfg: &cpal::SupportedStreamConfig) -> String {
     )
 }
 
+/// The default audio host, with alsa-lib's messages routed into the log first.
+pub(crate) fn host() -> cpal::Host {
+    super::alsa_log::route_alsa_errors();
+    cpal::default_host()
+}
+
 /// Lists the devices of the default host.
 pub fn list_devices() -> Result<Vec<DeviceInfo>, AudioSourceError> {
-    let host = cpal::default_host();
+    let host = host();
     let devices = host.devices().map_err(|e| AudioSourceError::Backend {
         device: "(enumeration)".into(),
         message: e.to_string(),
@@ -60,7 +66,7 @@ pub(crate) fn device_name(d: &cpal::Device) -> Option<String> {
 /// The device whose id, id without the host prefix, or name equals `name` (or the
 /// default device when `name` is `None`).
 pub fn find_device(name: Option<&str>, input: bool) -> Result<cpal::Device, AudioSourceError> {
-    let host = cpal::default_host();
+    let host = host();
     let direction = if input { "input" } else { "output" };
     let not_found = |n: &str| AudioSourceError::NoDevice {
         direction,

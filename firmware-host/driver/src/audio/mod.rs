@@ -13,6 +13,7 @@
 //! [`Playback`] plays a clip on an output device; its [`PlaybackClock`] is the show's
 //! master clock (the motion follows what the audience hears, not the decoder).
 
+mod alsa_log;
 mod devices;
 mod file;
 mod input;
