@@ -256,6 +256,14 @@ impl<'m> LiveDance<'m> {
         Ok(())
     }
 
+    /// Dances in `genre` (`None`: no genre) from the next token on, keeping what was
+    /// heard and danced (see [`DanceStream::set_genre`]).
+    pub fn set_genre(&mut self, genre: Option<u8>) -> Result<(), LiveError> {
+        self.stream
+            .set_genre(genre)
+            .map_err(|e| LiveError::Generator(Box::new(e)))
+    }
+
     /// Changes how hard the dance hits the beat from now on (see
     /// [`BeatWarp::set_pulse`]).
     pub fn set_pulse(&mut self, pulse: f64, sharpness: u32) {

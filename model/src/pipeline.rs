@@ -208,6 +208,12 @@ impl<'m> TrackStream<'m> {
         }
     }
 
+    /// Dances in `genre` (`None`: no genre) from the next token on (see
+    /// [`DanceStream::set_genre`]).
+    pub fn set_genre(&mut self, genre: Option<u8>) -> Result<(), PipelineError> {
+        self.stream.set_genre(genre).map_err(generate_failed)
+    }
+
     /// The frames (row-major, [`FRAME_DIMS`] values each) that one more token of music
     /// makes final, possibly none; `None` once every frame has been returned.
     pub fn next_chunk(&mut self) -> Result<Option<Vec<f32>>, PipelineError> {

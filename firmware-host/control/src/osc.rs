@@ -396,7 +396,7 @@ impl Listener {
                     return Err(Reject::Args("one string"));
                 };
                 let g = crate::parse_genre(s).ok_or(Reject::Args("unknown genre"))?;
-                c.set_genre(g);
+                c.set_genre(g).map_err(|_| Reject::Args("unknown genre"))?;
             }
             _ => return Err(Reject::Address),
         }

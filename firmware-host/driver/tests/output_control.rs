@@ -350,3 +350,30 @@ fn an_accent_change_mid_show_changes_what_is_sent_within_seconds() {
         "accent 0 vs 3 differ by only {after}° after the change"
     );
 }
+
+#[test]
+fn a_genre_change_mid_show_changes_the_dance_from_the_next_tokens() {
+    let (same, _) = controlled_show(3.0, |_| {});
+    let (changed, t_change) = controlled_show(3.0, |c| {
+        c.set_genre(Some(5)).expect("a genre in range");
+    });
+    assert!(t_change.is_finite() && t_change < 4.0, "{t_change}");
+    let max_diff = |from: f64, to: f64| {
+        same.iter()
+            .zip(&changed)
+            .filter(|((t, _), _)| (from..to).contains(t))
+            .map(|((_, a), (_, b))| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0f32, f32::max)
+            })
+            .fold(0.0f32, f32::max)
+    };
+    assert_eq!(max_diff(0.0, t_change), 0.0);
+    let after = max_diff(t_change + 2.5, 10.0);
+    assert!(
+        after > 1.0,
+        "genre 5 vs none differ by only {after}° after the change"
+    );
+}

@@ -505,6 +505,15 @@ impl DanceStream<'_> {
         self.model.context_tokens * FRAMES_PER_TOKEN
     }
 
+    /// Dances in `genre` (`None`: no genre) from the next pushed token on, keeping the
+    /// music and dance so far: the operator's genre change mid-song.
+    pub fn set_genre(&mut self, genre: Option<u8>) -> Result<()> {
+        self.model
+            .generator
+            .set_genre(&mut self.state, genre)
+            .map_err(|e| self.model.gen_err(e))
+    }
+
     /// Tokens generated so far.
     pub fn tokens(&self) -> usize {
         self.offset + self.upper.len()

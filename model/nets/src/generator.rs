@@ -837,8 +837,9 @@ impl Generator {
         Ok(self.head.forward(&self.dance_ln.forward(&x)?)?)
     }
 
-    /// A fresh streaming state for one sequence with an optional genre.
-    pub fn start(&self, genre: Option<u8>) -> Result<GenState> {
+    /// The cross-genre key/value caches of every decoder layer for `genre` (`None`: no
+    /// genre): the genre's feature and the learned null key.
+    fn genre_caches(&self, genre: Option<u8>) -> Result<Vec<KvCache>> {
         let cfg = &self.cfg;
         let gid = match genre {
             Some(g) if (g as usize) >= cfg.num_genres => {
@@ -851,6 +852,33 @@ impl Generator {
             None => cfg.no_genre(),
         };
         let g = self.genre_feature(&Tensor::new(&[gid], &self.device)?, Dropout::OFF)?; // 1 × d
+        let caches = self
+            .dec_layers
+            .iter()
+            .map(|l| {
+                let mut genre_kv = KvCache::new(cfg.d_model, Some(2));
+                l.cross_genre.attn.push_kv(&g, 0, &mut genre_kv)?;
+                l.cross_genre
+                    .attn
+                    .push_kv(&self.genre_null, 0, &mut genre_kv)?;
+                Ok(genre_kv)
+            })
+            .collect::<CResult<Vec<_>>>()?;
+        Ok(caches)
+    }
+
+    /// Changes the genre a running sequence dances in, from its next step on (the music
+    /// and dance histories are kept): a show operator's genre change mid-song.
+    pub fn set_genre(&self, state: &mut GenState, genre: Option<u8>) -> Result<()> {
+        for (layer, kv) in state.dec.iter_mut().zip(self.genre_caches(genre)?) {
+            layer.genre_kv = kv;
+        }
+        Ok(())
+    }
+
+    /// A fresh streaming state for one sequence with an optional genre.
+    pub fn start(&self, genre: Option<u8>) -> Result<GenState> {
+        let cfg = &self.cfg;
         let cap = cfg.mask_kind().cache_capacity();
         let mamba_state = || -> CResult<Option<MambaState>> {
             if cfg.no_mamba {
@@ -868,14 +896,9 @@ impl Generator {
             })
             .collect::<CResult<Vec<_>>>()?;
         let dec = self
-            .dec_layers
-            .iter()
-            .map(|l| {
-                let mut genre_kv = KvCache::new(cfg.d_model, Some(2));
-                l.cross_genre.attn.push_kv(&g, 0, &mut genre_kv)?;
-                l.cross_genre
-                    .attn
-                    .push_kv(&self.genre_null, 0, &mut genre_kv)?;
+            .genre_caches(genre)?
+            .into_iter()
+            .map(|genre_kv| {
                 Ok(DecState {
                     mamba: mamba_state()?,
                     self_kv: KvCache::new(cfg.d_model, cap),
@@ -1563,6 +1586,43 @@ mod tests {
                 &mut rng,
             )
             .is_err());
+    }
+
+    #[test]
+    fn a_genre_change_mid_sequence_acts_from_the_next_step_and_keeps_the_history() {
+        let cfg = tiny(false, false);
+        let (_vm, g) = build(&cfg);
+        let (music, up, lo) = inputs(&cfg, 6, 3);
+        let frames = music.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let per = cfg.music_in_dim();
+        let chunk = |i: usize| &frames[i * per..(i + 1) * per];
+        // Switched before the first step: the same as starting in that genre.
+        let mut a = g.start(Some(1)).unwrap();
+        let mut b = g.start(None).unwrap();
+        g.set_genre(&mut b, Some(1)).unwrap();
+        assert_eq!(
+            g.step(&mut a, up[0], lo[0], chunk(0)).unwrap().to_vec(),
+            g.step(&mut b, up[0], lo[0], chunk(0)).unwrap()
+        );
+        // Switched mid-sequence: the next logits change, and switching back restores them
+        // (the Mamba and attention histories were not touched).
+        for i in 1..3 {
+            g.step(&mut a, up[i], lo[i], chunk(i)).unwrap();
+        }
+        let mut c = a.clone();
+        let same = g
+            .step(&mut a.clone(), up[3], lo[3], chunk(3))
+            .unwrap()
+            .to_vec();
+        g.set_genre(&mut c, Some(2)).unwrap();
+        let changed = g
+            .step(&mut c.clone(), up[3], lo[3], chunk(3))
+            .unwrap()
+            .to_vec();
+        assert_ne!(same, changed);
+        g.set_genre(&mut c, Some(1)).unwrap();
+        assert_eq!(same, g.step(&mut c, up[3], lo[3], chunk(3)).unwrap());
+        assert!(g.set_genre(&mut a, Some(3)).is_err(), "genre out of range");
     }
 
     #[test]

@@ -93,8 +93,8 @@ pub struct LiveJob {
     pub counters: Arc<LiveCounters>,
     /// Filled in when the job ends (however it ends).
     pub report: Arc<Mutex<LiveReport>>,
-    /// The show's control channel: the job applies its accent to the warp and publishes
-    /// the beats the tracker hears.
+    /// The show's control channel: the job applies its accent to the warp and its genre
+    /// to the generator, and publishes the beats the tracker hears.
     pub control: Option<ShowControl>,
 }
 
@@ -150,6 +150,7 @@ fn run_pipeline(
         e => JobError(one_line(&e)),
     })?;
     let mut accent: Option<Accent> = None;
+    let mut genre = options.genre;
     let mut samples: Vec<f32> = Vec::new();
     let mut out: Vec<f32> = Vec::new();
     let mut read_total: u64 = 0;
@@ -175,11 +176,18 @@ fn run_pipeline(
             c.report(now_s);
         }
         ended = n == 0 || cfg.max_s.is_some_and(|m| audio_s >= m);
-        if let Some(a) = control.map(ShowControl::accent) {
+        if let Some(c) = control {
+            let a = c.accent();
             if accent != Some(a) {
                 accent = Some(a);
                 let (pulse, sharpness) = a.pulse();
                 dance.set_pulse(pulse, sharpness);
+            }
+            if let Some(g) = c.genre_request() {
+                if g != genre {
+                    genre = g;
+                    dance.set_genre(g).map_err(|e| JobError(one_line(&e)))?;
+                }
             }
         }
         let late_before = dance.warp_stats().late_frames;

@@ -36,6 +36,9 @@ pub enum ControlError {
     /// Energy outside 0..=1, or not a number.
     #[error("energy {0}: must be within 0 (stand at rest) and 1 (the full dance)")]
     Energy(f32),
+    /// A genre id past the genre list.
+    #[error("genre {0}: must be 0..={max} or none (see music::genres)", max = music::genres::GENRES.len() - 1)]
+    Genre(u8),
 }
 
 /// How hard the dance hits each beat: 0 only moves the motion's own accents onto the
@@ -100,7 +103,10 @@ pub enum PublishedFault {
     Unresponsive,
 }
 
+/// `genre` when the operator asked for no genre.
 const NO_GENRE: u8 = u8::MAX;
+/// `genre` before the operator asked for any (the command line's genre stands).
+const GENRE_UNSET: u8 = u8::MAX - 1;
 const FAULT_NONE: u32 = 0;
 const FAULT_HW: u32 = 0x100;
 const FAULT_UNRESPONSIVE: u32 = 0x200;
@@ -176,7 +182,7 @@ impl ShowControl {
                 paused: AtomicBool::new(false),
                 accent: AtomicU8::new(Accent::DEFAULT.0),
                 energy_bits: AtomicU32::new(1.0f32.to_bits()),
-                genre: AtomicU8::new(NO_GENRE),
+                genre: AtomicU8::new(GENRE_UNSET),
                 loop_thread: OnceLock::new(),
                 phase: AtomicU8::new(LoopPhase::SoftStart as u8),
                 end: AtomicU8::new(ControlEnd::Running as u8),
@@ -237,11 +243,18 @@ impl ShowControl {
         Ok(())
     }
 
-    /// Records the genre asked for (an index into `music::genre`; `None` for none).
-    pub fn set_genre(&self, genre: Option<u8>) {
-        self.state
-            .genre
-            .store(genre.unwrap_or(NO_GENRE), Ordering::Release);
+    /// Asks the dance to change genre (an index into `music::genres::GENRES`; `None` for no
+    /// genre), for the tokens generated from now on.
+    pub fn set_genre(&self, genre: Option<u8>) -> Result<(), ControlError> {
+        match genre {
+            Some(g) if usize::from(g) >= music::genres::GENRES.len() => Err(ControlError::Genre(g)),
+            g => {
+                self.state
+                    .genre
+                    .store(g.unwrap_or(NO_GENRE), Ordering::Release);
+                Ok(())
+            }
+        }
     }
 
     /// Whether an e-stop was requested.
@@ -269,10 +282,19 @@ impl ShowControl {
         f32::from_bits(self.state.energy_bits.load(Ordering::Acquire))
     }
 
-    /// The genre asked for.
+    /// The genre asked for (`None`: none, or nothing asked).
     pub fn genre(&self) -> Option<u8> {
-        let g = self.state.genre.load(Ordering::Acquire);
-        (g != NO_GENRE).then_some(g)
+        self.genre_request().flatten()
+    }
+
+    /// The operator's genre request: `None` until one is made, then the genre asked for
+    /// (`Some(None)`: dance without a genre).
+    pub fn genre_request(&self) -> Option<Option<u8>> {
+        match self.state.genre.load(Ordering::Acquire) {
+            GENRE_UNSET => None,
+            NO_GENRE => Some(None),
+            g => Some(Some(g)),
+        }
     }
 
     /// Records that `n` beats have been heard so far (the show's beat clock).
@@ -391,6 +413,18 @@ mod tests {
         assert_eq!(c.energy(), 1.0);
         c.set_energy(0.25).unwrap();
         assert_eq!(c.energy(), 0.25);
+    }
+
+    #[test]
+    fn a_genre_request_is_unset_until_made_and_out_of_range_genres_are_refused() {
+        let c = ShowControl::new();
+        assert_eq!(c.genre_request(), None);
+        assert!(c.set_genre(Some(16)).is_err());
+        assert_eq!(c.genre_request(), None);
+        c.set_genre(Some(15)).unwrap();
+        assert_eq!((c.genre_request(), c.genre()), (Some(Some(15)), Some(15)));
+        c.set_genre(None).unwrap();
+        assert_eq!((c.genre_request(), c.genre()), (Some(None), None));
     }
 
     #[test]

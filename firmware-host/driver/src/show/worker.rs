@@ -272,7 +272,8 @@ pub fn clip_job(
 /// ([`model::pipeline::TrackStream`]). Fed one token at a time as fast as the queue
 /// takes it, so it runs ahead of the playhead. With a `control` channel, its accent is
 /// applied to the lock before every token (so a change reaches the frames not yet
-/// generated: keep the worker's queue short for it to be felt soon).
+/// generated: keep the worker's queue short for it to be felt soon), and so is a genre
+/// the operator asks for.
 pub fn dance_job(
     model_dir: Option<PathBuf>,
     features: Vec<f32>,
@@ -287,12 +288,22 @@ pub fn dance_job(
         let mut stream =
             TrackStream::new(&model, &features, frames, &opts, beat_lock).map_err(fail)?;
         let mut accent: Option<Accent> = None;
+        let mut genre = opts.genre;
         loop {
-            if let Some(a) = control.as_ref().map(ShowControl::accent) {
+            if let Some(c) = control.as_ref() {
+                let a = c.accent();
                 if accent != Some(a) {
                     accent = Some(a);
                     let (pulse, sharpness) = a.pulse();
                     stream.set_pulse(pulse, sharpness);
+                }
+                // The operator's genre, once one is asked for (until then the command
+                // line's).
+                if let Some(g) = c.genre_request() {
+                    if g != genre {
+                        genre = g;
+                        stream.set_genre(g).map_err(fail)?;
+                    }
                 }
             }
             let Some(chunk) = stream.next_chunk().map_err(fail)? else {
