@@ -1,8 +1,11 @@
 //! The music of a show: decoded audio, its 30 fps features and its beat grid.
 
+use crate::beatlock::WarpConfig;
 use corpus::synth::SynthError;
 use music::audio::{Audio, AudioError};
-use music::features::{beat_track_frames, extract_frames, FeatureError, FEATURE_DIM};
+use music::features::{
+    beat_track_frames, extract_frames, FeatureError, COL_ONSET, FEATURE_DIM, FEATURE_FPS,
+};
 use retarget::Motion;
 use std::path::Path;
 
@@ -65,6 +68,9 @@ pub struct Track {
     pub tempo_bpm: f32,
     /// Beat times, seconds.
     pub beats_s: Vec<f64>,
+    /// The bass-band (< 240 Hz) onset, one value per feature frame: with the onset
+    /// column, what tells the accented beats from the others ([`Track::danced_beats`]).
+    pub bass_onset: Vec<f32>,
     /// Where the beats came from.
     pub beat_source: BeatSource,
     /// The bundled track's own procedural choreography (`--motion bundled`).
@@ -123,6 +129,7 @@ impl Track {
         }
         let frames = extract_frames(&audio)?;
         let beats = beat_track_frames(&frames);
+        let bass_onset: Vec<f32> = frames.iter().map(|f| f.bass_onset).collect();
         let features: Vec<[f32; FEATURE_DIM]> = frames.into_iter().map(|f| f.values).collect();
         let reference = reference.map(|m| {
             let n = m.num_frames().min(features.len());
@@ -134,6 +141,7 @@ impl Track {
             features,
             tempo_bpm: beats.tempo_bpm,
             beats_s: beats.beats_s,
+            bass_onset,
             beat_source: BeatSource::Tracker,
             reference_motion: reference,
         })
@@ -154,6 +162,20 @@ impl Track {
         self.features.iter().flatten().copied().collect()
     }
 
+    /// The beats the dance hits, for the beat lock: every beat, or, when they come faster
+    /// than the warp's half-time threshold (`half_time_frames`, ≈ 140 BPM), every other
+    /// one — the half whose beats carry more onset and bass
+    /// ([`music::beats::stronger_half`]), so a fast pulse is danced in half time on its
+    /// accented beats rather than on whichever beat came first.
+    pub fn danced_beats(&self, warp: &WarpConfig) -> Vec<f64> {
+        danced_beats(&self.onset(), Some(&self.bass_onset), &self.beats_s, warp)
+    }
+
+    /// The onset column of the features.
+    fn onset(&self) -> Vec<f32> {
+        self.features.iter().map(|f| f[COL_ONSET]).collect()
+    }
+
     /// `{"tempo_bpm", "beats", "source", "duration_s"}`, for `beats.json`.
     pub fn beats_json(&self) -> serde_json::Value {
         serde_json::json!({
@@ -163,4 +185,24 @@ impl Track {
             "duration_s": self.duration_s(),
         })
     }
+}
+
+/// [`Track::danced_beats`] for any clip: its onset envelope (30 fps), optionally its
+/// bass-band onset, its beats and the warp's settings.
+pub fn danced_beats(
+    onset: &[f32],
+    bass: Option<&[f32]>,
+    beats_s: &[f64],
+    warp: &WarpConfig,
+) -> Vec<f64> {
+    let mut gaps: Vec<f64> = beats_s.windows(2).map(|w| w[1] - w[0]).collect();
+    if gaps.len() < 8 {
+        return beats_s.to_vec();
+    }
+    gaps.sort_by(f64::total_cmp);
+    let period_frames = gaps[gaps.len() / 2] * warp.fps;
+    if period_frames >= warp.half_time_frames {
+        return beats_s.to_vec();
+    }
+    music::beats::stronger_half(onset, bass, beats_s, FEATURE_FPS)
 }

@@ -126,7 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &model,
             &track.features_flat(),
             frames,
-            &track.beats_s,
+            &track.danced_beats(&warp),
             &opts,
             warp,
         )?

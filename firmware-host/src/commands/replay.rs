@@ -322,7 +322,7 @@ fn motion_worker(
                 track.features_flat(),
                 track.frames(),
                 args.dance.sampling.options(genre)?,
-                (!args.no_beat_lock).then(|| (warp, track.beats_s.clone())),
+                (!args.no_beat_lock).then(|| (warp, track.danced_beats(&warp))),
                 Some(control.clone()),
             );
             let w = MotionWorker::spawn("mathdance-generator", ahead, job)?;

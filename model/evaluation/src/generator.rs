@@ -103,9 +103,16 @@ pub fn model_dances(
             source,
         };
         raw.push(raw_dance(model, &c.music, c.frames(), &opts).map_err(fail)?);
+        // The beats the dance takes, as replay takes them (half time on the stronger
+        // beats above ≈ 140 BPM); the clips carry no bass band.
+        let onset: Vec<f32> = c
+            .music
+            .chunks_exact(model.feature_dim().max(1))
+            .map(|f| f[music::features::COL_ONSET])
+            .collect();
+        let beats = model::track::danced_beats(&onset, None, &c.beats_s, &warp);
         locked.push(
-            beat_locked_dance(model, &c.music, c.frames(), &c.beats_s, &opts, warp)
-                .map_err(fail)?,
+            beat_locked_dance(model, &c.music, c.frames(), &beats, &opts, warp).map_err(fail)?,
         );
     }
     Ok((raw, locked))

@@ -166,3 +166,45 @@ fn beat_intervals_are_not_whole_frames() {
     println!("{text}");
     assert!(ok, "{text}");
 }
+
+/// An onset envelope (30 fps) with a peak at every beat of `beats_s`: `strong` at the
+/// beats where `is_strong(i)`, `weak` elsewhere, three frames wide.
+fn envelope(beats_s: &[f64], frames: usize, is_strong: impl Fn(usize) -> bool) -> Vec<f32> {
+    let mut env = vec![0.05f32; frames];
+    for (i, &b) in beats_s.iter().enumerate() {
+        let f = (b * f64::from(FEATURE_FPS) - 1.0 + music::beats::ONSET_LAG_FRAMES).round();
+        let v = if is_strong(i) { 1.0 } else { 0.4 };
+        for d in -1i64..=1 {
+            if let Some(x) = env.get_mut((f as i64 + d).max(0) as usize) {
+                *x = x.max(v);
+            }
+        }
+    }
+    env
+}
+
+#[test]
+fn half_time_steps_on_the_stronger_half_of_the_beats_whichever_comes_first() {
+    use music::beats::stronger_half;
+    let period = 60.0 / 180.0;
+    let beats: Vec<f64> = (0..40).map(|k| 0.5 + k as f64 * period).collect();
+    let frames = (16.0 * f64::from(FEATURE_FPS)) as usize;
+    // The accented beats are the odd ones: the half starting at the second beat.
+    let onset = envelope(&beats, frames, |i| i % 2 == 1);
+    let half = stronger_half(&onset, None, &beats, FEATURE_FPS);
+    assert_eq!(half.len(), 20);
+    assert_eq!(half[0], beats[1]);
+    // The full band even, the bass band decides (the kick on the odd beats).
+    let flat = envelope(&beats, frames, |_| true);
+    let bass = envelope(&beats, frames, |i| i % 2 == 1);
+    assert_eq!(
+        stronger_half(&flat, Some(&bass), &beats, FEATURE_FPS)[0],
+        beats[1]
+    );
+    // The even ones accented: the half starting at the first beat.
+    let onset = envelope(&beats, frames, |i| i % 2 == 0);
+    assert_eq!(
+        stronger_half(&onset, None, &beats, FEATURE_FPS)[0],
+        beats[0]
+    );
+}

@@ -26,7 +26,9 @@ pub use online::{BeatState, OnlineBeatTracker};
 pub use tempo::{
     autocorrelation, detrend, estimate_tempo, TempoEstimate, MAX_BPM, MIN_BPM, PRIOR_BPM,
 };
-pub use tracker::{beat_track, beat_track_bands, f_measure, track_beats, BeatTrack, UPSAMPLE};
+pub use tracker::{
+    beat_track, beat_track_bands, f_measure, stronger_half, track_beats, BeatTrack, UPSAMPLE,
+};
 
 /// Mean delay, in frames, between an onset in the audio and the end of the frame in which
 /// the causal onset envelope peaks. Measured on click tracks

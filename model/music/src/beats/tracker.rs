@@ -261,6 +261,33 @@ pub fn beat_track_bands(onset: &[f32], bass: &[f32], fps: f32) -> BeatTrack {
     }
 }
 
+/// Every other beat of `beats_s`: the half whose beats are the stronger, scored by the
+/// full-band onset at the beats plus [`BASS_WEIGHT`] times the bass-band onset when
+/// `bass` is given (each band normalised by the stronger half), the first half on a tie.
+/// A dancer who takes a fast pulse in half time steps on its accented beats (the kick,
+/// the downbeat), not on whichever beat came first.
+pub fn stronger_half(onset: &[f32], bass: Option<&[f32]>, beats_s: &[f64], fps: f32) -> Vec<f64> {
+    if onset.is_empty() || beats_s.len() < 2 {
+        return beats_s.to_vec();
+    }
+    let norm = |(a, b): (f32, f32)| {
+        let m = a.max(b);
+        if m > 0.0 {
+            (a / m, b / m)
+        } else {
+            (0.0, 0.0)
+        }
+    };
+    let (mut even, mut odd) = norm(alternation(onset, beats_s, fps));
+    if let Some(bass) = bass.filter(|b| b.len() == onset.len()) {
+        let (be, bo) = norm(alternation(bass, beats_s, fps));
+        even += BASS_WEIGHT * be;
+        odd += BASS_WEIGHT * bo;
+    }
+    let first = usize::from(odd > even);
+    beats_s.iter().copied().skip(first).step_by(2).collect()
+}
+
 /// Octave check: tracks at `bpm` times each of `ratios` (the first is the estimate) and
 /// keeps the level whose beats best explain the onset peaks (F-measure of beats against
 /// peaks, times a mild prior); the estimate wins ties.
