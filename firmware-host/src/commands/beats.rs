@@ -1,8 +1,8 @@
 //! `mathdance beats`: tempo and beat times of an audio file, as JSON on stdout.
 
-use driver::audio::{AudioSource, FileSource};
+use music::annotated::online_track;
 use music::audio::decode_file;
-use music::features::{beat_track_frames, extract_frames, FeatureExtractor};
+use music::features::{beat_track_frames, extract_frames};
 use std::path::PathBuf;
 
 /// Print `{"tempo_bpm": f, "beats": [s…], "duration_s": f}` for an audio file.
@@ -17,31 +17,13 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (tempo_bpm, beats, duration_s) = if args.online {
-        let mut source = FileSource::fast(&args.audio, 0.01)?;
-        let mut ex = FeatureExtractor::new(source.sample_rate())?;
-        let mut frames = Vec::new();
-        let mut chunk = Vec::new();
-        loop {
-            chunk.clear();
-            if source.read(&mut chunk)? == 0 {
-                break;
-            }
-            ex.push_into(&chunk, &mut frames)?;
-        }
-        ex.finish(&mut frames)?;
-        let beats: Vec<f64> = frames
-            .iter()
-            .filter(|f| f.beat.is_beat)
-            .map(|f| f.beat.last_beat_s)
-            .collect();
-        let tempo = frames.last().map_or(0.0, |f| f.beat.tempo_bpm);
-        (tempo, beats, source.delivered_s())
+    let audio = decode_file(&args.audio)?;
+    let track = if args.online {
+        online_track(&audio)?
     } else {
-        let audio = decode_file(&args.audio)?;
-        let track = beat_track_frames(&extract_frames(&audio)?);
-        (track.tempo_bpm, track.beats_s, audio.duration_s())
+        beat_track_frames(&extract_frames(&audio)?)
     };
+    let (tempo_bpm, beats, duration_s) = (track.tempo_bpm, track.beats_s, audio.duration_s());
     let round = |x: f64| (x * 1000.0).round() / 1000.0;
     let doc = serde_json::json!({
         "tempo_bpm": (f64::from(tempo_bpm) * 100.0).round() / 100.0,

@@ -8,6 +8,7 @@
 
 use crate::audio::{decode_file, Audio, AudioError};
 use crate::beats::scores::{score, BeatScores};
+use crate::beats::BeatTrack;
 use crate::features::{beat_track_frames, extract_frames, FeatureError, FeatureExtractor};
 use std::path::{Path, PathBuf};
 
@@ -112,9 +113,10 @@ pub fn read_annotation(path: &Path) -> Result<Vec<f64>, AnnotatedError> {
     Ok(beats)
 }
 
-/// The beats the online tracker flags over `audio`, fed in 10 ms chunks as a live input
-/// would be (the features, and so the beats, do not depend on the chunking).
-pub fn online_beats(audio: &Audio) -> Result<Vec<f64>, FeatureError> {
+/// The online tracker over `audio`, fed in 10 ms chunks as a live input would be (the
+/// features, and so the beats, do not depend on the chunking): the beats it flags and the
+/// tempo it ends on.
+pub fn online_track(audio: &Audio) -> Result<BeatTrack, FeatureError> {
     let mut ex = FeatureExtractor::new(audio.sample_rate)?;
     let mut frames = Vec::new();
     let chunk = (audio.sample_rate as usize / 100).max(1);
@@ -122,18 +124,21 @@ pub fn online_beats(audio: &Audio) -> Result<Vec<f64>, FeatureError> {
         ex.push_into(c, &mut frames)?;
     }
     ex.finish(&mut frames)?;
-    Ok(frames
-        .iter()
-        .filter(|f| f.beat.is_beat)
-        .map(|f| f.beat.last_beat_s)
-        .collect())
+    Ok(BeatTrack {
+        tempo_bpm: frames.last().map_or(0.0, |f| f.beat.tempo_bpm),
+        beats_s: frames
+            .iter()
+            .filter(|f| f.beat.is_beat)
+            .map(|f| f.beat.last_beat_s)
+            .collect(),
+    })
 }
 
 /// Beats of `audio` by `tracker`.
 pub fn track(audio: &Audio, tracker: Tracker) -> Result<Vec<f64>, AnnotatedError> {
     Ok(match tracker {
         Tracker::Offline => beat_track_frames(&extract_frames(audio)?).beats_s,
-        Tracker::Online => online_beats(audio)?,
+        Tracker::Online => online_track(audio)?.beats_s,
     })
 }
 
