@@ -121,7 +121,15 @@ impl BeatGrid for TrackerGrid {
         }
         let p = self.period_s;
         let k = ((t_s - self.next_beat_s) / p).floor() + 1.0;
-        Some((self.next_beat_s + k * p, p))
+        let mut b = self.next_beat_s + k * p;
+        // Strictly after `t_s`, also when `t_s` is a grid beat itself: rounding can give
+        // back `t_s` (or a beat 1e-16 s after it), and the warp, stepping from beat to
+        // beat, would then never get past it (anchors piled onto one beat, half time
+        // never reached). Within a microsecond is the same beat.
+        while b <= t_s + 1e-6 {
+            b += p;
+        }
+        Some((b, p))
     }
 }
 
@@ -298,5 +306,32 @@ impl<'m> LiveDance<'m> {
     /// Beats the tracker flagged so far.
     pub fn beats(&self) -> u64 {
         self.beats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tracker_grid_steps_strictly_forward_from_its_own_beats() {
+        let grid = TrackerGrid {
+            next_beat_s: 2.117,
+            period_s: 0.4,
+            confident: true,
+        };
+        let mut t = 0.0;
+        let mut beats = Vec::new();
+        for _ in 0..200 {
+            let (b, p) = grid.next_beat_after(t).unwrap();
+            assert!(b > t, "{b} after {t}");
+            assert!((b - t) <= p + 1e-9, "{b} skips a beat after {t}");
+            beats.push(b);
+            t = b;
+        }
+        // Every step is one period: no beat repeated, none skipped.
+        for w in beats.windows(2).skip(1) {
+            assert!(((w[1] - w[0]) - 0.4).abs() < 1e-9, "{w:?}");
+        }
     }
 }
