@@ -93,11 +93,18 @@ struct TrackerGrid {
     next_beat_s: f64,
     period_s: f64,
     confident: bool,
+    /// The tracker's confidence at the last frame, 0..=1.
+    confidence: f32,
 }
 
 impl TrackerGrid {
     fn update(&mut self, f: &FeatureFrame) {
         let b = f.beat;
+        self.confidence = if b.confidence.is_finite() {
+            b.confidence.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         self.confident =
             b.confidence >= MIN_BEAT_CONFIDENCE && b.tempo_bpm > 0.0 && b.next_beat_s.is_finite();
         let period_s = 60.0 / f64::from(b.tempo_bpm);
@@ -265,6 +272,12 @@ impl<'m> LiveDance<'m> {
     /// The tempo being danced, beats a minute (`None` before one is confident).
     pub fn tempo_bpm(&self) -> Option<f64> {
         self.grid.period().map(|p| 60.0 / p)
+    }
+
+    /// The online beat tracker's confidence at the last frame, 0..=1 (beats are used
+    /// from its threshold up; shown on the control page).
+    pub fn beat_confidence(&self) -> f32 {
+        self.grid.confidence
     }
 
     /// The nominal delay now, seconds.

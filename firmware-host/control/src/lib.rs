@@ -10,6 +10,11 @@
 //!   otherwise; a non-loopback address needs the senders it accepts named (`--osc-allow`),
 //!   and a packet from anyone else is refused (counted).
 //!
+//! - [`web`]: the control page (axum + WebSocket on a small tokio runtime): the dancer and
+//!   the rig in 3D, the beat, the servos, and every control, with a token beyond
+//!   loopback and the page's own origin only.
+//! - [`cue`]: the set list (the tracks named at start, which one plays).
+//!
 //! The e-stop never waits on this crate: [`driver::output::ShowControl::estop`] reaches the
 //! output loop's thread directly; the OSC listener only calls it, first thing after
 //! decoding the packet.
@@ -27,10 +32,14 @@
 #![warn(missing_docs)]
 
 pub mod access;
+pub mod cue;
 pub mod osc;
+pub mod web;
 
 pub use access::AccessError;
+pub use cue::Cue;
 pub use osc::{OscConfig, OscCounts, OscError, OscServer};
+pub use web::{PipelineInfo, WebConfig, WebCounts, WebError, WebServer};
 
 /// The name a [`driver::output::LoopPhase`] and the control's state go by on the surfaces
 /// (OSC `/mathdance/state`): `starting`, `dancing`, `holding`, `resting`, `paused`,

@@ -3,12 +3,14 @@
 //! A counting global allocator watches the whole process while the loop follows a stream
 //! (fake bus that records nothing, no telemetry, simulated time). The producer side here
 //! only sends fixed-size frames, which does not allocate either, so any allocation in the
-//! window comes from the loop.
+//! window comes from the loop. The loop publishes every tick to a control page's view
+//! ([`ShowView`]) that a reader thread copies as fast as it can (the reader copies into
+//! fixed-size values, so it allocates nothing either).
 
 use driver::clock::{Clock, SimClock};
 use driver::output::testing::FakeBus;
 use driver::output::{FaultAction, SendError, TimedTargets};
-use driver::output::{LoopPhase, OutputConfig, OutputLoop, OutputRig, ServoLimits};
+use driver::output::{LoopPhase, OutputConfig, OutputLoop, OutputRig, ServoLimits, ShowView};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -60,9 +62,23 @@ fn steady_state_ticks_do_not_allocate() {
     let clock: Arc<dyn Clock> = Arc::new(sim.clone());
     let (bus, h) = FakeBus::new(&vec![0.0; n], clock.clone());
     h.state().record = false;
+    let view = ShowView::new();
     let cfg = OutputConfig {
         rate_hz: 100.0,
+        view: Some(view.clone()),
         ..OutputConfig::default()
+    };
+    let reading = Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let reader = {
+        let (view, reading) = (view.clone(), reading.clone());
+        std::thread::spawn(move || {
+            let mut last = 0;
+            while reading.load(Ordering::Acquire) {
+                last = view.loop_sample().seq.max(last);
+                std::thread::yield_now();
+            }
+            last
+        })
     };
     let handle = OutputLoop::spawn(Box::new(bus), rig, clock, cfg).unwrap();
     let tx = handle.sender();
@@ -86,12 +102,16 @@ fn steady_state_ticks_do_not_allocate() {
         }
     }
     let after = ALLOCS.load(Ordering::SeqCst);
+    reading.store(false, Ordering::Release);
+    let seen = reader.join().unwrap();
     // The counter does count: starting the loop allocated its buffers.
     assert!(before > 0);
     let t_window = sim.now_s();
     let report = handle.finish().unwrap();
     assert!(report.ticks > 3000, "{} ticks", report.ticks);
     assert!(t_window > 30.0, "window reached {t_window} s of loop time");
+    // The view was published and read throughout.
+    assert!(seen > 3000, "the reader saw tick {seen}");
     assert_eq!(
         after - before,
         0,

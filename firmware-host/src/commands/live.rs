@@ -1,7 +1,7 @@
 //! `mathdance live`: dance to music heard now, from a microphone or a file paced in real
 //! time, locked to the beat (see `driver::live` and ARCHITECTURE.md, "Beat lock").
 
-use super::control_arg::{summary_json, ControlArgs};
+use super::control_arg::{summary_json, ControlArgs, PageParts};
 use super::model_arg::{
     end_reason, file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
 };
@@ -102,8 +102,31 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let genre = args.dance.genre.as_deref().map(parse_genre).transpose()?;
     let options = args.dance.sampling.options(genre)?;
     let stop = driver::signals::stop_flag()?;
+    let counters = Arc::new(LiveCounters::default());
+    let info: show_control::web::InfoSource = {
+        let c = counters.clone();
+        Arc::new(move || {
+            let tempo = c.tempo_centi_bpm.load(Ordering::Relaxed) as f64 / 100.0;
+            let activity = match c.idle_state.load(Ordering::Relaxed) {
+                _ if tempo <= 0.0 => "listening",
+                0 => "dancing",
+                1 => "idle",
+                _ => "resting",
+            };
+            show_control::PipelineInfo {
+                tempo_bpm: (tempo > 0.0).then_some(tempo),
+                confidence: Some(f64::from(c.confidence_milli.load(Ordering::Relaxed)) / 1e3),
+                activity,
+                balance_margin_m: None,
+            }
+        })
+    };
     // The surfaces start before anything moves (an e-stop is heard from here on).
-    let control = args.control.start()?;
+    let control = args.control.start(PageParts {
+        rig: &rig,
+        cue: show_control::Cue::new(Vec::new()),
+        info,
+    })?;
     control.handle.set_accent(args.accent.accent()?);
 
     // The clock: simulated with --fast, else the audio clock the job drives.
@@ -131,7 +154,6 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     let mut cfg = LiveConfig::for_latency(f64::from(rig.actuator_latency_ms) / 1e3);
     cfg.max_s = args.duration;
     cfg.warp = args.accent.warp_config()?;
-    let counters = Arc::new(LiveCounters::default());
     let report = Arc::new(Mutex::new(LiveReport::default()));
     let model_dir = args.dance.model.clone();
     let job = LiveJob {
@@ -166,6 +188,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         rate_hz: args.rate,
         stop_flag: Some(stop),
         control: Some(control.handle.clone()),
+        view: control.view.clone(),
         log_path: Some(log_path.clone()),
         ..OutputConfig::default()
     };
@@ -185,7 +208,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     .context("the show could not start")?;
     bar.finish_and_clear();
     let handle = control.handle.clone();
-    let osc_counts = control.finish();
+    let surface_counts = control.finish();
     eprint!("{}", outcome.report);
     let live = report.lock().map(|r| r.clone()).unwrap_or_default();
 
@@ -213,7 +236,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "end": format!("{:?}", outcome.end),
         "end_reason": end_reason(&outcome),
         "estop_latency_ms": r.estop_latency_s.map(|s| s * 1e3),
-        "control": summary_json(&handle, osc_counts),
+        "control": summary_json(&handle, surface_counts),
         "loop_end": r.end.to_string(),
         "latency_ms": { "p50": ms(0.5), "p99": ms(0.99), "max": live.latency.max_s() * 1e3,
                         "tokens": live.latency.count() },

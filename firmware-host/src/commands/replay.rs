@@ -8,7 +8,7 @@
 //! (`--no-audio`, or no output device), or simulated time (`--fast`). Whatever ends the
 //! show — the track's end, Ctrl-C, an error — the rig eases to rest and torque goes off.
 
-use super::control_arg::{summary_json, ControlArgs};
+use super::control_arg::{summary_json, ControlArgs, PageParts};
 use super::model_arg::{
     end_reason, file_name, out_dir_or_new, parse_genre, rig_or_default, show_result, DanceArgs,
 };
@@ -23,6 +23,7 @@ use driver::status::StatusLine;
 use model::track::Track;
 use retarget::{FPS, FRAME_DIMS};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -44,8 +45,10 @@ use std::time::{Duration, Instant};
 #[command(verbatim_doc_comment)]
 pub struct Args {
     /// Audio file (WAV, MP3, OGG Vorbis, FLAC). Default: the bundled track, synthesised
-    /// at run time (procedural Hip-hop, seed 0, 30 s).
-    pub audio: Option<PathBuf>,
+    /// at run time (procedural Hip-hop, seed 0, 30 s). Several files (with --ui): a set
+    /// list; the show waits for the operator to choose one on the control page and
+    /// start it.
+    pub audio: Vec<PathBuf>,
     #[command(flatten)]
     pub dance: DanceArgs,
     /// Dance this motion instead of generating one: a motion file (.npy, .npz, .bvh,
@@ -117,13 +120,58 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     rig.check_retargetable()
         .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
     let genre = args.dance.genre.as_deref().map(parse_genre).transpose()?;
-    let track = match &args.audio {
+    if args.audio.len() > 1 && args.control.ui.is_none() {
+        bail!(
+            "{} audio files given: choosing among them needs the control page (--ui), or give one",
+            args.audio.len()
+        );
+    }
+    for path in &args.audio {
+        if !path.is_file() {
+            bail!("{}: no such audio file", path.display());
+        }
+    }
+    let names: Vec<String> = if args.audio.is_empty() {
+        vec!["the bundled track".into()]
+    } else {
+        args.audio.iter().map(|p| file_name(p)).collect()
+    };
+    let cue = show_control::Cue::new(names);
+    // The tempo is known once the chosen track is analysed.
+    let tempo_bits = Arc::new(AtomicU64::new(f64::NAN.to_bits()));
+    let info: show_control::web::InfoSource = {
+        let tempo_bits = tempo_bits.clone();
+        Arc::new(move || {
+            let t = f64::from_bits(tempo_bits.load(Ordering::Relaxed));
+            show_control::PipelineInfo {
+                tempo_bpm: t.is_finite().then_some(t),
+                confidence: None,
+                activity: "dancing",
+                balance_margin_m: None,
+            }
+        })
+    };
+    let stop = driver::signals::stop_flag()?;
+    // The surfaces start before anything moves (an e-stop is heard from here on).
+    let control = args.control.start(PageParts {
+        rig: &rig,
+        cue: cue.clone(),
+        info,
+    })?;
+    control.handle.set_accent(args.accent.accent()?);
+    if cue.waits() {
+        eprintln!("waiting for the operator: choose a track and press Start on the control page");
+        let h = control.handle.clone();
+        let stop = stop.clone();
+        cue.wait_start(&|| {
+            stop.load(Ordering::Acquire) || h.estop_requested() || h.stop_requested()
+        });
+    }
+    let track = match args.audio.get(cue.chosen()) {
         Some(path) => Track::load(path, args.duration)?,
         None => Track::bundled(args.duration)?,
     };
-    // The surfaces start before anything moves (an e-stop is heard from here on).
-    let control = args.control.start()?;
-    control.handle.set_accent(args.accent.accent()?);
+    tempo_bits.store(f64::from(track.tempo_bpm).to_bits(), Ordering::Relaxed);
     let controlled = args.control.any();
     let (job_name, worker) = motion_worker(&args, &track, genre, &control.handle)?;
     let out_dir = out_dir_or_new(args.out_dir.as_deref(), "replay")?;
@@ -136,7 +184,6 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
             .clone()
             .unwrap_or_else(|| out_dir.join("preview.gif"))
     });
-    let stop = driver::signals::stop_flag()?;
     let mut worker = worker;
     let prefetch = if controlled {
         CONTROLLED_PREFETCH_FRAMES
@@ -179,6 +226,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         rate_hz: args.rate,
         stop_flag: Some(stop),
         control: Some(control.handle.clone()),
+        view: control.view.clone(),
         queue_frames: if controlled {
             CONTROLLED_QUEUE_FRAMES
         } else {
@@ -213,7 +261,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     .context("the show could not start")?;
     status.finish();
     let handle = control.handle.clone();
-    let osc_counts = control.finish();
+    let surface_counts = control.finish();
     drop(playback);
     eprint!("{}", outcome.report);
 
@@ -248,7 +296,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "end": format!("{:?}", outcome.end),
         "end_reason": end_reason(&outcome),
         "estop_latency_ms": r.estop_latency_s.map(|s| s * 1e3),
-        "control": summary_json(&handle, osc_counts),
+        "control": summary_json(&handle, surface_counts),
         "loop_end": r.end.to_string(),
         "frames_sent": outcome.frames_sent,
         "first_target_ms": outcome.first_target_after.map(|d| d.as_secs_f64() * 1e3),

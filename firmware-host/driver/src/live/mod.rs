@@ -26,7 +26,7 @@ use model::live::{LiveConfig, LiveDance, LiveError};
 use nets::dance::{DanceModel, GenerateOptions};
 use retarget::error::one_line;
 use retarget::FRAME_DIMS;
-use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -43,6 +43,8 @@ pub struct LiveCounters {
     pub tempo_centi_bpm: AtomicU64,
     /// [`IdleState`] as 0 dancing, 1 idle, 2 resting.
     pub idle_state: AtomicU8,
+    /// The beat tracker's confidence ×1000 (0..=1000).
+    pub confidence_milli: AtomicU32,
 }
 
 /// What the live job measured, filled in when it ends.
@@ -207,6 +209,10 @@ fn run_pipeline(
         rep.delay_s = dance.delay_s();
         counters.tempo_centi_bpm.store(
             dance.tempo_bpm().map_or(0, |t| (t * 100.0).round() as u64),
+            Ordering::Relaxed,
+        );
+        counters.confidence_milli.store(
+            (dance.beat_confidence() * 1000.0).round() as u32,
             Ordering::Relaxed,
         );
         counters.idle_state.store(

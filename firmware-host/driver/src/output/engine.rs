@@ -454,6 +454,7 @@ impl Engine {
         }
         self.check_health(now, read_ok);
         self.push_telemetry(now, read_ok);
+        self.publish_view(now, !self.estopped_at_start);
 
         // Completion of a soft stop or of a pose move.
         match (&self.source, self.phase) {
@@ -817,6 +818,23 @@ impl Engine {
         });
     }
 
+    /// Publishes this tick to the control page's view, if any (`try_lock`: skipped,
+    /// never waited for, when the reader holds it).
+    fn publish_view(&self, now: f64, torque_on: bool) {
+        if let Some(v) = &self.cfg.view {
+            v.publish_tick(
+                now,
+                self.rig.actuator_latency_s,
+                &self.cmd,
+                &self.last_pos,
+                self.bus.health(),
+                &self.dropped,
+                torque_on,
+                self.phase,
+            );
+        }
+    }
+
     /// Torque off (if asked), final report, phase Done.
     fn end_run(&mut self, now: f64, torque_off: bool) -> Flow {
         if torque_off {
@@ -825,6 +843,7 @@ impl Engine {
                 Err(e) => tracing::error!(error = %e, "torque off failed"),
             }
         }
+        self.publish_view(now, !self.report.torque_off);
         self.report.ended_s = now;
         self.report.end = self.stop_reason.take().unwrap_or(EndReason::Stopped);
         if let Some(c) = &self.cfg.control {

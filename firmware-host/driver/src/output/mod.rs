@@ -33,6 +33,7 @@ mod rig_view;
 mod telemetry;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
+pub mod view;
 
 pub use control::{Accent, ControlEnd, ControlError, PublishedFault, ShowControl, Status};
 pub use frames::{TimedTargets, TooManyServos, MAX_SERVOS};
@@ -41,6 +42,7 @@ pub use report::{
     EndReason, FaultKind, FaultRecord, RunReport, ServoSummary, TickTiming, TimingHistogram,
 };
 pub use rig_view::{FaultAction, OutputRig};
+pub use view::{LoopSample, ShowView};
 
 use crate::bus::{BusError, ServoBus};
 use crate::clock::Clock;
@@ -122,6 +124,9 @@ pub struct OutputConfig {
     /// The show's control channel (e-stop, soft stop, pause/resume; see [`control`]).
     /// With one, the loop sleeps between ticks in slices an e-stop cuts short.
     pub control: Option<ShowControl>,
+    /// A view for a control page ([`view`]): each tick is published there with a
+    /// `try_lock`, never waited for.
+    pub view: Option<ShowView>,
     /// Telemetry CSV path (`--log`).
     pub log_path: Option<PathBuf>,
     /// Run the loop thread under `SCHED_FIFO` at this priority (1..=99) on a real clock —
@@ -149,6 +154,7 @@ impl Default for OutputConfig {
             lockstep_timeout: Some(Duration::from_secs(1)),
             stop_flag: None,
             control: None,
+            view: None,
             log_path: None,
             realtime_priority: None,
         }

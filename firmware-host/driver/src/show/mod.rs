@@ -148,6 +148,7 @@ pub fn run(
     } = params;
     let mut feeder = Feeder::new(&rig, retarget::FPS, 0.0)?;
     let control = output.control.clone();
+    let view = output.view.clone();
     let mut beats_heard = 0usize;
     let stop: Option<Arc<AtomicBool>> = output.stop_flag.clone();
     let stopped = || stop.as_ref().is_some_and(|f| f.load(Ordering::Acquire));
@@ -214,6 +215,9 @@ pub fn run(
             match worker.next_frame(Duration::from_millis(5)) {
                 Ok(Next::Frame(f)) => {
                     let t = feeder.push(&f);
+                    if let Some(v) = &view {
+                        v.publish_frame(t.t_s, &f);
+                    }
                     if keep_every > 0 && worker.frames_taken() % keep_every == 1 % keep_every {
                         kept.motion.extend_from_slice(&f[..FRAME_DIMS]);
                         kept.angles.extend_from_slice(feeder.angles());
