@@ -69,6 +69,7 @@ pub fn registry_file(krate: &str, rel: &str) -> Option<PathBuf> {
     found.pop()
 }
 
+pub mod browser;
 pub mod telemetry;
 
 /// Writes a steady-tempo drum track (120 BPM, `seconds` long, 22.05 kHz WAV) into `dir`.

@@ -1,6 +1,7 @@
 //! Every integration test of this crate, linked into one test binary (one link instead
 //! of one per file; see ARCHITECTURE.md, "Rules that hold").
 
+mod control_page;
 mod corpus_to_tokenizer;
 mod generate;
 mod live;
