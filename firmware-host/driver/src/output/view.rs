@@ -202,8 +202,8 @@ impl ShowView {
         s.servos = n;
         s.torque_on = torque_on;
         s.phase = phase;
-        for i in 0..n {
-            s.cmd_deg[i] = cmd_deg[i];
+        for (i, &cmd) in cmd_deg.iter().enumerate().take(n) {
+            s.cmd_deg[i] = cmd;
             s.pos_deg[i] = pos_deg.get(i).copied().unwrap_or(f32::NAN);
             let h = health.get(i);
             s.hardware_error[i] = h.map_or(0, |h| h.hardware_error);
