@@ -191,7 +191,7 @@ fn main() {
         );
         estop_runs(&c, runs, std::env::var("SKIP_SHOTS").is_err()).await;
         if std::env::var("SKIP_CPU").is_err() {
-            for round in 0..3 {
+            for round in 0..2 {
                 let none = cpu_run(None, false).await;
                 let ui = cpu_run(None, true).await;
                 let page = cpu_run(Some(&c), true).await;

@@ -97,15 +97,17 @@ impl Chrome {
         }
     }
 
-    /// Polls `js` until it returns `true`, or panics after `timeout` with `what`.
+    /// Polls `js` until it returns `true`, or panics after `timeout` with `what` (a
+    /// script that throws, e.g. on a page still loading, counts as not yet).
     pub async fn wait_for(&self, js: &str, timeout: Duration, what: &str) {
         let t0 = Instant::now();
+        let guarded = format!("try {{ {js} }} catch (e) {{ return false; }}");
         loop {
-            if self.js(js).await == serde_json::Value::Bool(true) {
+            if self.js(&guarded).await == serde_json::Value::Bool(true) {
                 return;
             }
             if t0.elapsed() > timeout {
-                let state = self.js("return JSON.stringify({conn: document.body.dataset.conn, state: window.mdStats && window.mdStats.state, msg: document.getElementById('message').textContent})").await;
+                let state = self.js("try { return JSON.stringify({conn: document.body.dataset.conn, state: window.mdStats && window.mdStats.state, msg: document.getElementById('message').textContent}); } catch (e) { return String(e); }").await;
                 panic!("timed out after {timeout:?} waiting for {what}: {state}");
             }
             tokio::time::sleep(Duration::from_millis(20)).await;

@@ -102,7 +102,10 @@ fn the_page_shows_the_show_flashes_the_beat_and_its_estop_cuts_torque_within_100
             "the show to take accent 0 and energy 0.9",
         )
         .await;
-        // E-STOP, clicked: torque off on the page within 100 ms.
+        // E-STOP, clicked: torque off within 100 ms of the click, from the telemetry (the
+        // click's transit to the server plus the loop's request → torque-off write, both
+        // in summary.json); the page then shows it (how soon depends on the browser's own
+        // load: software WebGL on a busy box; reported, bounded loosely).
         c.client
             .find(Locator::Css("#estop"))
             .await
@@ -138,7 +141,7 @@ fn the_page_shows_the_show_flashes_the_beat_and_its_estop_cuts_torque_within_100
             .expect("transit");
         assert!(
             write_ms + transit_ms < 100.0,
-            "click to torque-off write: {transit_ms:.1} + {write_ms:.1} ms"
+            "click to torque-off write: {transit_ms:.1} + {write_ms:.1} ms (the page saw it after {seen_ms:.1} ms)"
         );
         assert_eq!(s["control"]["accent"], 0, "{s}");
         assert!(
