@@ -147,10 +147,7 @@ async fn cpu_run(c: Option<&Chrome>, ui: bool) -> f64 {
     });
     let mut cpu = f64::NAN;
     let t0 = Instant::now();
-    loop {
-        let Ok(line) = rx.recv_timeout(Duration::from_secs(90)) else {
-            break;
-        };
+    while let Ok(line) = rx.recv_timeout(Duration::from_secs(90)) {
         if let (Some(c), Some(url)) = (c, line.strip_prefix("control page on ")) {
             c.client.goto(url.trim()).await.expect("page");
         }
