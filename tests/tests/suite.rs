@@ -2,6 +2,7 @@
 //! of one per file; see ARCHITECTURE.md, "Rules that hold").
 
 mod appliance;
+mod control_page;
 mod corpus_to_tokenizer;
 mod generate;
 mod live;
