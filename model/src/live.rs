@@ -332,6 +332,7 @@ mod tests {
             next_beat_s: 2.117,
             period_s: 0.4,
             confident: true,
+            confidence: 1.0,
         };
         let mut t = 0.0;
         let mut beats = Vec::new();
