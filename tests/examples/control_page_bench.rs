@@ -68,24 +68,7 @@ async fn estop_runs(c: &Chrome, runs: usize, shots: bool) {
             c.client.set_window_size(1280, 860).await.expect("resize");
             tokio::time::sleep(Duration::from_millis(300)).await;
         }
-        c.client
-            .find(fantoccini::Locator::Css("#estop"))
-            .await
-            .expect("button")
-            .click()
-            .await
-            .expect("click");
-        c.wait_for(
-            "return window.mdStats.estopSeenMs !== null",
-            Duration::from_secs(2),
-            "torque off on the page",
-        )
-        .await;
-        let s_ms = c
-            .js("return window.mdStats.estopSeenMs - window.mdStats.estopClickMs")
-            .await
-            .as_f64()
-            .unwrap_or(f64::NAN);
+        let s_ms = c.click_estop().await.unwrap_or(f64::NAN);
         let (code, text) = show.wait(Duration::from_secs(20));
         assert_eq!(code, Some(3), "{text}");
         let s = summary(show.dir.path());

@@ -114,6 +114,28 @@ impl Chrome {
         }
     }
 
+    /// Clicks the page's E-STOP button, waits (up to 2 s) until the page shows torque off,
+    /// and returns the page's own click → torque-off-shown time, ms (`None` if the page
+    /// did not report it).
+    pub async fn click_estop(&self) -> Option<f64> {
+        self.client
+            .find(fantoccini::Locator::Css("#estop"))
+            .await
+            .expect("E-STOP button")
+            .click()
+            .await
+            .expect("click");
+        self.wait_for(
+            "return window.mdStats.estopSeenMs !== null",
+            Duration::from_secs(2),
+            "the page to see torque off",
+        )
+        .await;
+        self.js("return window.mdStats.estopSeenMs - window.mdStats.estopClickMs")
+            .await
+            .as_f64()
+    }
+
     /// Ends the session and chromedriver.
     pub async fn quit(mut self) {
         let _ = self.client.clone().close().await;

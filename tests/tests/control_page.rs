@@ -106,24 +106,7 @@ fn the_page_shows_the_show_flashes_the_beat_and_its_estop_cuts_torque_within_100
         // click's transit to the server plus the loop's request → torque-off write, both
         // in summary.json); the page then shows it (how soon depends on the browser's own
         // load: software WebGL on a busy box; reported, bounded loosely).
-        c.client
-            .find(Locator::Css("#estop"))
-            .await
-            .expect("E-STOP button")
-            .click()
-            .await
-            .expect("click");
-        c.wait_for(
-            "return window.mdStats.estopSeenMs !== null",
-            Duration::from_secs(2),
-            "the page to see torque off",
-        )
-        .await;
-        let seen_ms = c
-            .js("return window.mdStats.estopSeenMs - window.mdStats.estopClickMs")
-            .await
-            .as_f64()
-            .expect("click to torque off");
+        let seen_ms = c.click_estop().await.expect("click to torque off");
         assert!(
             seen_ms < 100.0,
             "click to torque off on the page: {seen_ms:.1} ms"

@@ -324,23 +324,27 @@ fn controlled_show(
     (writes, t)
 }
 
+/// The largest difference (degrees) between two runs' writes at the ticks in `from..to`
+/// (simulated seconds), tick by tick.
+fn max_diff(a: &[(f64, Vec<f32>)], b: &[(f64, Vec<f32>)], from: f64, to: f64) -> f32 {
+    a.iter()
+        .zip(b)
+        .filter(|((t, _), _)| (from..to).contains(t))
+        .map(|((_, x), (_, y))| {
+            x.iter()
+                .zip(y)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0f32, f32::max)
+        })
+        .fold(0.0f32, f32::max)
+}
+
 #[test]
 fn an_accent_change_mid_show_changes_what_is_sent_within_seconds() {
     let (same, _) = controlled_show(3.0, |_| {});
     let (changed, t_change) = controlled_show(3.0, |c| c.set_accent(Accent::new(0.0).unwrap()));
     assert!(t_change.is_finite() && t_change < 4.0, "{t_change}");
-    let max_diff = |from: f64, to: f64| {
-        same.iter()
-            .zip(&changed)
-            .filter(|((t, _), _)| (from..to).contains(t))
-            .map(|((_, a), (_, b))| {
-                a.iter()
-                    .zip(b)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0.0f32, f32::max)
-            })
-            .fold(0.0f32, f32::max)
-    };
+    let max_diff = |from: f64, to: f64| max_diff(&same, &changed, from, to);
     // Simulated time: the runs are identical until the change …
     assert_eq!(max_diff(0.0, t_change), 0.0);
     // … and dance differently within ≈ 2 s of it (the short queues of a controlled show).
@@ -358,18 +362,7 @@ fn a_genre_change_mid_show_changes_the_dance_from_the_next_tokens() {
         c.set_genre(Some(5)).expect("a genre in range");
     });
     assert!(t_change.is_finite() && t_change < 4.0, "{t_change}");
-    let max_diff = |from: f64, to: f64| {
-        same.iter()
-            .zip(&changed)
-            .filter(|((t, _), _)| (from..to).contains(t))
-            .map(|((_, a), (_, b))| {
-                a.iter()
-                    .zip(b)
-                    .map(|(x, y)| (x - y).abs())
-                    .fold(0.0f32, f32::max)
-            })
-            .fold(0.0f32, f32::max)
-    };
+    let max_diff = |from: f64, to: f64| max_diff(&same, &changed, from, to);
     assert_eq!(max_diff(0.0, t_change), 0.0);
     let after = max_diff(t_change + 2.5, 10.0);
     assert!(

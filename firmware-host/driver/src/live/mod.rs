@@ -19,7 +19,7 @@ pub use clock::AudioClock;
 
 use crate::audio::AudioSource;
 use crate::output::TimingHistogram;
-use crate::output::{Accent, ShowControl};
+use crate::output::{ControlFollower, ShowControl};
 use crate::show::{Emitter, JobError};
 use model::beatlock::{IdleState, WarpStats};
 use model::live::{LiveConfig, LiveDance, LiveError};
@@ -151,8 +151,7 @@ fn run_pipeline(
         LiveError::Features(_) => JobError(format!("{}: {}", source.describe(), one_line(&e))),
         e => JobError(one_line(&e)),
     })?;
-    let mut accent: Option<Accent> = None;
-    let mut genre = options.genre;
+    let mut follower = ControlFollower::new(options.genre);
     let mut samples: Vec<f32> = Vec::new();
     let mut out: Vec<f32> = Vec::new();
     let mut read_total: u64 = 0;
@@ -179,17 +178,12 @@ fn run_pipeline(
         }
         ended = n == 0 || cfg.max_s.is_some_and(|m| audio_s >= m);
         if let Some(c) = control {
-            let a = c.accent();
-            if accent != Some(a) {
-                accent = Some(a);
-                let (pulse, sharpness) = a.pulse();
+            let change = follower.changes(c);
+            if let Some((pulse, sharpness)) = change.pulse {
                 dance.set_pulse(pulse, sharpness);
             }
-            if let Some(g) = c.genre_request() {
-                if g != genre {
-                    genre = g;
-                    dance.set_genre(g).map_err(|e| JobError(one_line(&e)))?;
-                }
+            if let Some(g) = change.genre {
+                dance.set_genre(g).map_err(|e| JobError(one_line(&e)))?;
             }
         }
         let late_before = dance.warp_stats().late_frames;

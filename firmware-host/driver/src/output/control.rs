@@ -391,6 +391,49 @@ impl ShowControl {
     }
 }
 
+/// What a motion job has applied of the operator's accent and genre, so it acts only on
+/// a change: the job asks [`ControlFollower::changes`] before each token and applies what
+/// it returns to its generator and warp.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlFollower {
+    accent: Option<Accent>,
+    genre: Option<u8>,
+}
+
+/// The changes a job must apply now (see [`ControlFollower`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlChanges {
+    /// The beat pulse (depth, sharpness) of a new accent.
+    pub pulse: Option<(f64, u32)>,
+    /// A new genre (`Some(None)`: dance without one).
+    pub genre: Option<Option<u8>>,
+}
+
+impl ControlFollower {
+    /// A job that started in `genre` (the command line's) with no accent applied yet.
+    pub fn new(genre: Option<u8>) -> Self {
+        Self {
+            accent: None,
+            genre,
+        }
+    }
+
+    /// The accent and genre of `control` that differ from what was applied, now
+    /// counted as applied. The genre follows the operator only once one is asked for.
+    pub fn changes(&mut self, control: &ShowControl) -> ControlChanges {
+        let a = control.accent();
+        let pulse = (self.accent != Some(a)).then(|| {
+            self.accent = Some(a);
+            a.pulse()
+        });
+        let genre = control
+            .genre_request()
+            .filter(|&g| g != self.genre)
+            .inspect(|&g| self.genre = g);
+        ControlChanges { pulse, genre }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -425,6 +468,38 @@ mod tests {
         assert_eq!((c.genre_request(), c.genre()), (Some(Some(15)), Some(15)));
         c.set_genre(None).unwrap();
         assert_eq!((c.genre_request(), c.genre()), (Some(None), None));
+    }
+
+    #[test]
+    fn a_follower_reports_each_accent_and_genre_change_once() {
+        let c = ShowControl::new();
+        let mut f = ControlFollower::new(Some(2));
+        let first = f.changes(&c);
+        assert_eq!(first.pulse, Some(Accent::DEFAULT.pulse()));
+        assert_eq!(
+            first.genre, None,
+            "no genre asked: the command line's stands"
+        );
+        assert_eq!(
+            f.changes(&c),
+            ControlChanges {
+                pulse: None,
+                genre: None
+            }
+        );
+        c.set_genre(Some(2)).unwrap();
+        assert_eq!(f.changes(&c).genre, None, "the genre already danced");
+        c.set_genre(None).unwrap();
+        c.set_accent(Accent::new(0.0).unwrap());
+        let next = f.changes(&c);
+        assert_eq!((next.pulse, next.genre), (Some((0.0, 1)), Some(None)));
+        assert_eq!(
+            f.changes(&c),
+            ControlChanges {
+                pulse: None,
+                genre: None
+            }
+        );
     }
 
     #[test]

@@ -35,7 +35,10 @@ mod telemetry;
 pub mod testing;
 pub mod view;
 
-pub use control::{Accent, ControlEnd, ControlError, PublishedFault, ShowControl, Status};
+pub use control::{
+    Accent, ControlChanges, ControlEnd, ControlError, ControlFollower, PublishedFault, ShowControl,
+    Status,
+};
 pub use frames::{TimedTargets, TooManyServos, MAX_SERVOS};
 pub use guard::ServoLimits;
 pub use report::{

@@ -7,7 +7,7 @@
 //! consumer, which only ever polls with a timeout. Dropping the worker closes the queue:
 //! the job's next [`Emitter::emit`] returns [`Stopped`] and the job ends.
 
-use crate::output::{Accent, ShowControl};
+use crate::output::{ControlFollower, ShowControl};
 use model::beatlock::WarpConfig;
 use model::pipeline::{load_model, PipelineError, TrackStream};
 use nets::dance::GenerateOptions;
@@ -287,23 +287,15 @@ pub fn dance_job(
         let model = load_model(model_dir.as_deref()).map_err(fail)?;
         let mut stream =
             TrackStream::new(&model, &features, frames, &opts, beat_lock).map_err(fail)?;
-        let mut accent: Option<Accent> = None;
-        let mut genre = opts.genre;
+        let mut follower = ControlFollower::new(opts.genre);
         loop {
             if let Some(c) = control.as_ref() {
-                let a = c.accent();
-                if accent != Some(a) {
-                    accent = Some(a);
-                    let (pulse, sharpness) = a.pulse();
+                let change = follower.changes(c);
+                if let Some((pulse, sharpness)) = change.pulse {
                     stream.set_pulse(pulse, sharpness);
                 }
-                // The operator's genre, once one is asked for (until then the command
-                // line's).
-                if let Some(g) = c.genre_request() {
-                    if g != genre {
-                        genre = g;
-                        stream.set_genre(g).map_err(fail)?;
-                    }
+                if let Some(g) = change.genre {
+                    stream.set_genre(g).map_err(fail)?;
                 }
             }
             let Some(chunk) = stream.next_chunk().map_err(fail)? else {
