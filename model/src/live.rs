@@ -93,11 +93,18 @@ struct TrackerGrid {
     next_beat_s: f64,
     period_s: f64,
     confident: bool,
+    /// The tracker's confidence at the last frame, 0..=1.
+    confidence: f32,
 }
 
 impl TrackerGrid {
     fn update(&mut self, f: &FeatureFrame) {
         let b = f.beat;
+        self.confidence = if b.confidence.is_finite() {
+            b.confidence.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         self.confident =
             b.confidence >= MIN_BEAT_CONFIDENCE && b.tempo_bpm > 0.0 && b.next_beat_s.is_finite();
         let period_s = 60.0 / f64::from(b.tempo_bpm);
@@ -121,7 +128,15 @@ impl BeatGrid for TrackerGrid {
         }
         let p = self.period_s;
         let k = ((t_s - self.next_beat_s) / p).floor() + 1.0;
-        Some((self.next_beat_s + k * p, p))
+        let mut b = self.next_beat_s + k * p;
+        // Strictly after `t_s`, also when `t_s` is a grid beat itself: rounding can give
+        // back `t_s` (or a beat 1e-16 s after it), and the warp, stepping from beat to
+        // beat, would then never get past it (anchors piled onto one beat, half time
+        // never reached). Within a microsecond is the same beat.
+        while b <= t_s + 1e-6 {
+            b += p;
+        }
+        Some((b, p))
     }
 }
 
@@ -256,6 +271,14 @@ impl<'m> LiveDance<'m> {
         Ok(())
     }
 
+    /// Dances in `genre` (`None`: no genre) from the next token on, keeping what was
+    /// heard and danced (see [`DanceStream::set_genre`]).
+    pub fn set_genre(&mut self, genre: Option<u8>) -> Result<(), LiveError> {
+        self.stream
+            .set_genre(genre)
+            .map_err(|e| LiveError::Generator(Box::new(e)))
+    }
+
     /// Changes how hard the dance hits the beat from now on (see
     /// [`BeatWarp::set_pulse`]).
     pub fn set_pulse(&mut self, pulse: f64, sharpness: u32) {
@@ -265,6 +288,12 @@ impl<'m> LiveDance<'m> {
     /// The tempo being danced, beats a minute (`None` before one is confident).
     pub fn tempo_bpm(&self) -> Option<f64> {
         self.grid.period().map(|p| 60.0 / p)
+    }
+
+    /// The online beat tracker's confidence at the last frame, 0..=1 (beats are used
+    /// from its threshold up; shown on the control page).
+    pub fn beat_confidence(&self) -> f32 {
+        self.grid.confidence
     }
 
     /// The nominal delay now, seconds.
@@ -290,5 +319,33 @@ impl<'m> LiveDance<'m> {
     /// Beats the tracker flagged so far.
     pub fn beats(&self) -> u64 {
         self.beats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tracker_grid_steps_strictly_forward_from_its_own_beats() {
+        let grid = TrackerGrid {
+            next_beat_s: 2.117,
+            period_s: 0.4,
+            confident: true,
+            confidence: 1.0,
+        };
+        let mut t = 0.0;
+        let mut beats = Vec::new();
+        for _ in 0..200 {
+            let (b, p) = grid.next_beat_after(t).unwrap();
+            assert!(b > t, "{b} after {t}");
+            assert!((b - t) <= p + 1e-9, "{b} skips a beat after {t}");
+            beats.push(b);
+            t = b;
+        }
+        // Every step is one period: no beat repeated, none skipped.
+        for w in beats.windows(2).skip(1) {
+            assert!(((w[1] - w[0]) - 0.4).abs() < 1e-9, "{w:?}");
+        }
     }
 }

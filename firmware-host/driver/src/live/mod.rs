@@ -19,14 +19,14 @@ pub use clock::AudioClock;
 
 use crate::audio::AudioSource;
 use crate::output::TimingHistogram;
-use crate::output::{Accent, ShowControl};
+use crate::output::{ControlFollower, ShowControl};
 use crate::show::{Emitter, JobError};
 use model::beatlock::{IdleState, WarpStats};
 use model::live::{LiveConfig, LiveDance, LiveError};
 use nets::dance::{DanceModel, GenerateOptions};
 use retarget::error::one_line;
 use retarget::FRAME_DIMS;
-use std::sync::atomic::{AtomicU64, AtomicU8, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -43,6 +43,8 @@ pub struct LiveCounters {
     pub tempo_centi_bpm: AtomicU64,
     /// [`IdleState`] as 0 dancing, 1 idle, 2 resting.
     pub idle_state: AtomicU8,
+    /// The beat tracker's confidence ×1000 (0..=1000).
+    pub confidence_milli: AtomicU32,
 }
 
 /// What the live job measured, filled in when it ends.
@@ -93,8 +95,8 @@ pub struct LiveJob {
     pub counters: Arc<LiveCounters>,
     /// Filled in when the job ends (however it ends).
     pub report: Arc<Mutex<LiveReport>>,
-    /// The show's control channel: the job applies its accent to the warp and publishes
-    /// the beats the tracker hears.
+    /// The show's control channel: the job applies its accent to the warp and its genre
+    /// to the generator, and publishes the beats the tracker hears.
     pub control: Option<ShowControl>,
 }
 
@@ -149,7 +151,7 @@ fn run_pipeline(
         LiveError::Features(_) => JobError(format!("{}: {}", source.describe(), one_line(&e))),
         e => JobError(one_line(&e)),
     })?;
-    let mut accent: Option<Accent> = None;
+    let mut follower = ControlFollower::new(options.genre);
     let mut samples: Vec<f32> = Vec::new();
     let mut out: Vec<f32> = Vec::new();
     let mut read_total: u64 = 0;
@@ -175,11 +177,13 @@ fn run_pipeline(
             c.report(now_s);
         }
         ended = n == 0 || cfg.max_s.is_some_and(|m| audio_s >= m);
-        if let Some(a) = control.map(ShowControl::accent) {
-            if accent != Some(a) {
-                accent = Some(a);
-                let (pulse, sharpness) = a.pulse();
+        if let Some(c) = control {
+            let change = follower.changes(c);
+            if let Some((pulse, sharpness)) = change.pulse {
                 dance.set_pulse(pulse, sharpness);
+            }
+            if let Some(g) = change.genre {
+                dance.set_genre(g).map_err(|e| JobError(one_line(&e)))?;
             }
         }
         let late_before = dance.warp_stats().late_frames;
@@ -207,6 +211,10 @@ fn run_pipeline(
         rep.delay_s = dance.delay_s();
         counters.tempo_centi_bpm.store(
             dance.tempo_bpm().map_or(0, |t| (t * 100.0).round() as u64),
+            Ordering::Relaxed,
+        );
+        counters.confidence_milli.store(
+            (dance.beat_confidence() * 1000.0).round() as u32,
             Ordering::Relaxed,
         );
         counters.idle_state.store(

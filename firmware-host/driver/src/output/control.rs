@@ -36,6 +36,9 @@ pub enum ControlError {
     /// Energy outside 0..=1, or not a number.
     #[error("energy {0}: must be within 0 (stand at rest) and 1 (the full dance)")]
     Energy(f32),
+    /// A genre id past the genre list.
+    #[error("genre {0}: must be 0..={max} or none (see music::genres)", max = music::genres::GENRES.len() - 1)]
+    Genre(u8),
 }
 
 /// How hard the dance hits each beat: 0 only moves the motion's own accents onto the
@@ -100,7 +103,10 @@ pub enum PublishedFault {
     Unresponsive,
 }
 
+/// `genre` when the operator asked for no genre.
 const NO_GENRE: u8 = u8::MAX;
+/// `genre` before the operator asked for any (the command line's genre stands).
+const GENRE_UNSET: u8 = u8::MAX - 1;
 const FAULT_NONE: u32 = 0;
 const FAULT_HW: u32 = 0x100;
 const FAULT_UNRESPONSIVE: u32 = 0x200;
@@ -176,7 +182,7 @@ impl ShowControl {
                 paused: AtomicBool::new(false),
                 accent: AtomicU8::new(Accent::DEFAULT.0),
                 energy_bits: AtomicU32::new(1.0f32.to_bits()),
-                genre: AtomicU8::new(NO_GENRE),
+                genre: AtomicU8::new(GENRE_UNSET),
                 loop_thread: OnceLock::new(),
                 phase: AtomicU8::new(LoopPhase::SoftStart as u8),
                 end: AtomicU8::new(ControlEnd::Running as u8),
@@ -237,11 +243,18 @@ impl ShowControl {
         Ok(())
     }
 
-    /// Records the genre asked for (an index into `music::genre`; `None` for none).
-    pub fn set_genre(&self, genre: Option<u8>) {
-        self.state
-            .genre
-            .store(genre.unwrap_or(NO_GENRE), Ordering::Release);
+    /// Asks the dance to change genre (an index into `music::genres::GENRES`; `None` for no
+    /// genre), for the tokens generated from now on.
+    pub fn set_genre(&self, genre: Option<u8>) -> Result<(), ControlError> {
+        match genre {
+            Some(g) if usize::from(g) >= music::genres::GENRES.len() => Err(ControlError::Genre(g)),
+            g => {
+                self.state
+                    .genre
+                    .store(g.unwrap_or(NO_GENRE), Ordering::Release);
+                Ok(())
+            }
+        }
     }
 
     /// Whether an e-stop was requested.
@@ -269,10 +282,19 @@ impl ShowControl {
         f32::from_bits(self.state.energy_bits.load(Ordering::Acquire))
     }
 
-    /// The genre asked for.
+    /// The genre asked for (`None`: none, or nothing asked).
     pub fn genre(&self) -> Option<u8> {
-        let g = self.state.genre.load(Ordering::Acquire);
-        (g != NO_GENRE).then_some(g)
+        self.genre_request().flatten()
+    }
+
+    /// The operator's genre request: `None` until one is made, then the genre asked for
+    /// (`Some(None)`: dance without a genre).
+    pub fn genre_request(&self) -> Option<Option<u8>> {
+        match self.state.genre.load(Ordering::Acquire) {
+            GENRE_UNSET => None,
+            NO_GENRE => Some(None),
+            g => Some(Some(g)),
+        }
     }
 
     /// Records that `n` beats have been heard so far (the show's beat clock).
@@ -369,6 +391,49 @@ impl ShowControl {
     }
 }
 
+/// What a motion job has applied of the operator's accent and genre, so it acts only on
+/// a change: the job asks [`ControlFollower::changes`] before each token and applies what
+/// it returns to its generator and warp.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlFollower {
+    accent: Option<Accent>,
+    genre: Option<u8>,
+}
+
+/// The changes a job must apply now (see [`ControlFollower`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlChanges {
+    /// The beat pulse (depth, sharpness) of a new accent.
+    pub pulse: Option<(f64, u32)>,
+    /// A new genre (`Some(None)`: dance without one).
+    pub genre: Option<Option<u8>>,
+}
+
+impl ControlFollower {
+    /// A job that started in `genre` (the command line's) with no accent applied yet.
+    pub fn new(genre: Option<u8>) -> Self {
+        Self {
+            accent: None,
+            genre,
+        }
+    }
+
+    /// The accent and genre of `control` that differ from what was applied, now
+    /// counted as applied. The genre follows the operator only once one is asked for.
+    pub fn changes(&mut self, control: &ShowControl) -> ControlChanges {
+        let a = control.accent();
+        let pulse = (self.accent != Some(a)).then(|| {
+            self.accent = Some(a);
+            a.pulse()
+        });
+        let genre = control
+            .genre_request()
+            .filter(|&g| g != self.genre)
+            .inspect(|&g| self.genre = g);
+        ControlChanges { pulse, genre }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -391,6 +456,50 @@ mod tests {
         assert_eq!(c.energy(), 1.0);
         c.set_energy(0.25).unwrap();
         assert_eq!(c.energy(), 0.25);
+    }
+
+    #[test]
+    fn a_genre_request_is_unset_until_made_and_out_of_range_genres_are_refused() {
+        let c = ShowControl::new();
+        assert_eq!(c.genre_request(), None);
+        assert!(c.set_genre(Some(16)).is_err());
+        assert_eq!(c.genre_request(), None);
+        c.set_genre(Some(15)).unwrap();
+        assert_eq!((c.genre_request(), c.genre()), (Some(Some(15)), Some(15)));
+        c.set_genre(None).unwrap();
+        assert_eq!((c.genre_request(), c.genre()), (Some(None), None));
+    }
+
+    #[test]
+    fn a_follower_reports_each_accent_and_genre_change_once() {
+        let c = ShowControl::new();
+        let mut f = ControlFollower::new(Some(2));
+        let first = f.changes(&c);
+        assert_eq!(first.pulse, Some(Accent::DEFAULT.pulse()));
+        assert_eq!(
+            first.genre, None,
+            "no genre asked: the command line's stands"
+        );
+        assert_eq!(
+            f.changes(&c),
+            ControlChanges {
+                pulse: None,
+                genre: None
+            }
+        );
+        c.set_genre(Some(2)).unwrap();
+        assert_eq!(f.changes(&c).genre, None, "the genre already danced");
+        c.set_genre(None).unwrap();
+        c.set_accent(Accent::new(0.0).unwrap());
+        let next = f.changes(&c);
+        assert_eq!((next.pulse, next.genre), (Some((0.0, 1)), Some(None)));
+        assert_eq!(
+            f.changes(&c),
+            ControlChanges {
+                pulse: None,
+                genre: None
+            }
+        );
     }
 
     #[test]

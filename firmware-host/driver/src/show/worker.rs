@@ -7,7 +7,7 @@
 //! consumer, which only ever polls with a timeout. Dropping the worker closes the queue:
 //! the job's next [`Emitter::emit`] returns [`Stopped`] and the job ends.
 
-use crate::output::{Accent, ShowControl};
+use crate::output::{ControlFollower, ShowControl};
 use model::beatlock::WarpConfig;
 use model::pipeline::{load_model, PipelineError, TrackStream};
 use nets::dance::GenerateOptions;
@@ -272,7 +272,8 @@ pub fn clip_job(
 /// ([`model::pipeline::TrackStream`]). Fed one token at a time as fast as the queue
 /// takes it, so it runs ahead of the playhead. With a `control` channel, its accent is
 /// applied to the lock before every token (so a change reaches the frames not yet
-/// generated: keep the worker's queue short for it to be felt soon).
+/// generated: keep the worker's queue short for it to be felt soon), and so is a genre
+/// the operator asks for.
 pub fn dance_job(
     model_dir: Option<PathBuf>,
     features: Vec<f32>,
@@ -286,13 +287,15 @@ pub fn dance_job(
         let model = load_model(model_dir.as_deref()).map_err(fail)?;
         let mut stream =
             TrackStream::new(&model, &features, frames, &opts, beat_lock).map_err(fail)?;
-        let mut accent: Option<Accent> = None;
+        let mut follower = ControlFollower::new(opts.genre);
         loop {
-            if let Some(a) = control.as_ref().map(ShowControl::accent) {
-                if accent != Some(a) {
-                    accent = Some(a);
-                    let (pulse, sharpness) = a.pulse();
+            if let Some(c) = control.as_ref() {
+                let change = follower.changes(c);
+                if let Some((pulse, sharpness)) = change.pulse {
                     stream.set_pulse(pulse, sharpness);
+                }
+                if let Some(g) = change.genre {
+                    stream.set_genre(g).map_err(fail)?;
                 }
             }
             let Some(chunk) = stream.next_chunk().map_err(fail)? else {
