@@ -57,6 +57,7 @@ fn steady_state_ticks_do_not_allocate() {
         rest_deg: vec![0.0; n],
         actuator_latency_s: 0.03,
         on_fault: FaultAction::DropServo,
+        soft_move_min_s: 0.0,
     };
     let sim = SimClock::new();
     let clock: Arc<dyn Clock> = Arc::new(sim.clone());

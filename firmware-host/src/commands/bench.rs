@@ -88,6 +88,7 @@ fn output_jitter(a: JitterArgs) -> anyhow::Result<()> {
         rest_deg: vec![0.0; a.servos],
         actuator_latency_s: 0.05,
         on_fault: FaultAction::StopRig,
+        soft_move_min_s: 0.0,
     };
     let s = jitter::measure(None, rig, cfg, a.seconds).context("output jitter run")?;
     print_stats(

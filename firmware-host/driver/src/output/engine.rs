@@ -11,6 +11,7 @@ use super::guard::Guard;
 use super::report::{EndReason, FaultKind, FaultRecord, RunReport, ServoSummary, TickTiming};
 use super::rig_view::{FaultAction, OutputRig};
 use super::telemetry::{Row, TelemetrySink};
+use super::transition::{Goal, Transition};
 use super::{LoopPhase, OutputConfig, OutputError, Shared};
 use crate::bus::sim::MAX_PLANT_COLUMNS;
 use crate::bus::{BusError, ServoBus};
@@ -72,6 +73,8 @@ pub(crate) struct Engine {
     n: usize,
     period_s: f64,
     guard: Guard,
+    /// The soft move in progress (start, stop, pause): every servo together.
+    transition: Transition,
     window: Window,
     /// Stream target (interpolated) for this tick.
     raw: Vec<f32>,
@@ -196,6 +199,7 @@ impl Engine {
             n,
             period_s,
             guard,
+            transition: Transition::new(n),
             window: Window::default(),
             raw: vec![0.0; n],
             cmd,
@@ -299,6 +303,8 @@ impl Engine {
             tracing::debug!(from = ?self.phase, to = ?p, t_s = now, "output phase");
             self.phase = p;
             self.phase_since_s = now;
+            // A new phase starts its own soft move from where the rig is.
+            self.transition.clear();
             self.shared.phase.store(p as u8, Ordering::Release);
             if let Some(c) = &self.cfg.control {
                 c.publish_phase(p);
@@ -397,7 +403,7 @@ impl Engine {
         }
 
         let drive = self.decide(now, sample);
-        self.step_guard(drive);
+        self.step_guard(drive, now);
 
         // Leaving soft start once every servo is on its target.
         if self.phase == LoopPhase::SoftStart && !matches!(self.source, Source::Pose { .. }) {
@@ -650,15 +656,53 @@ impl Engine {
         }
     }
 
-    fn step_guard(&mut self, drive: Drive) {
+    fn step_guard(&mut self, drive: Drive, now: f64) {
+        // A soft move: blend every servo together from where the move began.
+        let soft = match drive {
+            Drive::Target(f) if f < 1.0 => Some((Goal::Target, f)),
+            Drive::Rest(f) => Some((Goal::Rest, f)),
+            _ => None,
+        };
+        let w = match soft {
+            Some((goal, f)) => {
+                if self.transition.goal() != Some(goal) {
+                    let to = match goal {
+                        Goal::Target => &self.raw,
+                        Goal::Rest => &self.rig.rest_deg,
+                    };
+                    self.transition.begin(
+                        goal,
+                        &self.cmd,
+                        to,
+                        &self.rig.limits,
+                        f,
+                        self.rig.soft_move_min_s,
+                        now,
+                    );
+                }
+                Some(self.transition.weight(now))
+            }
+            None => {
+                self.transition.clear();
+                None
+            }
+        };
         for i in 0..self.n {
             self.cmd[i] = if self.dropped[i] {
                 // Dropped: brake to a stop within bounds, then stay there (frozen).
                 self.guard.hold(i)
             } else {
                 match drive {
-                    Drive::Target(f) => self.guard.step(i, self.raw[i], f),
-                    Drive::Rest(f) => self.guard.step(i, self.rig.rest_deg[i], f),
+                    Drive::Target(f) => {
+                        let t =
+                            w.map_or(self.raw[i], |w| self.transition.target(i, self.raw[i], w));
+                        self.guard.step(i, t, f)
+                    }
+                    Drive::Rest(f) => {
+                        let r = self.rig.rest_deg[i];
+                        let t = w.map_or(r, |w| self.transition.target(i, r, w));
+                        self.guard.step(i, t, f)
+                    }
                     Drive::Hold => self.guard.hold(i),
                 }
             };

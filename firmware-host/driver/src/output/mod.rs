@@ -33,6 +33,7 @@ mod rig_view;
 mod telemetry;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
+mod transition;
 pub mod view;
 
 pub use control::{
@@ -44,7 +45,7 @@ pub use guard::ServoLimits;
 pub use report::{
     EndReason, FaultKind, FaultRecord, RunReport, ServoSummary, TickTiming, TimingHistogram,
 };
-pub use rig_view::{FaultAction, OutputRig};
+pub use rig_view::{FaultAction, OutputRig, STANDING_SOFT_MOVE_S};
 pub use view::{LoopSample, ShowView};
 
 use crate::bus::{BusError, ServoBus};

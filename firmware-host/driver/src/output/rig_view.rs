@@ -4,6 +4,11 @@ use super::frames::MAX_SERVOS;
 use super::guard::ServoLimits;
 use super::OutputError;
 
+/// A standing rig's shortest soft move (s): humanoid20's first crouch (knees 0 → 24°)
+/// over 1.5 s keeps its ZMP well inside the soles; done at the soft speed alone (≈ 0.3 s)
+/// it rocked onto its toes and fell backwards a second later.
+pub const STANDING_SOFT_MOVE_S: f64 = 1.5;
+
 /// What to do when one servo faults.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FaultAction {
@@ -26,6 +31,10 @@ pub struct OutputRig {
     pub actuator_latency_s: f64,
     /// Fault policy.
     pub on_fault: FaultAction,
+    /// Shortest soft move (start, stop, pause) in seconds: every servo moves together
+    /// over at least this long. Long for a standing rig (its centre of mass must not be
+    /// thrown over its feet), 0 for a mounted one (speed and acceleration decide).
+    pub soft_move_min_s: f64,
 }
 
 impl OutputRig {
@@ -54,6 +63,12 @@ impl OutputRig {
                     l.min_deg, l.max_deg, l.max_vel_deg_s, l.max_acc_deg_s2
                 )));
             }
+        }
+        if !self.soft_move_min_s.is_finite() || !(0.0..=10.0).contains(&self.soft_move_min_s) {
+            return Err(OutputError::BadRig(format!(
+                "shortest soft move {} s must be between 0 and 10 s",
+                self.soft_move_min_s
+            )));
         }
         if !self.actuator_latency_s.is_finite() || !(0.0..=2.0).contains(&self.actuator_latency_s) {
             return Err(OutputError::BadRig(format!(
@@ -87,6 +102,10 @@ impl From<&retarget::rig::Rig> for OutputRig {
             on_fault: match rig.on_fault {
                 retarget::rig::FaultPolicy::Drop => FaultAction::DropServo,
                 retarget::rig::FaultPolicy::StopRig => FaultAction::StopRig,
+            },
+            soft_move_min_s: match rig.support {
+                retarget::Support::Standing => STANDING_SOFT_MOVE_S,
+                retarget::Support::Mounted => 0.0,
             },
         }
     }
