@@ -144,6 +144,67 @@ pub struct BalanceReport {
     pub safe_stand: bool,
 }
 
+/// Two planted feet relative to each other: while both carry weight they cannot move
+/// apart, together or round each other (friction holds them), so every double-support
+/// pose keeps the stance they landed in; the trunk moves over them. In the pair's own
+/// frame (origin midway between the foot links, turned by their mean yaw) the first foot
+/// sits at `half`, the second at `−half`, yawed by `±half_yaw` from the mean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stance {
+    half: Vec2,
+    half_yaw: f32,
+}
+
+impl Stance {
+    /// The stance of two foot targets (foot link origins and yaws).
+    fn of(p: [Vec3; 2], yaw: [f32; 2]) -> Stance {
+        let (c, m) = pair_frame(p, yaw);
+        let d = Mat3::from_rotation_y(m).transpose() * (p[0] - c);
+        Stance {
+            half: Vec2::new(d.x, d.z),
+            half_yaw: wrap_pi(yaw[0] - m),
+        }
+    }
+
+    /// The two feet placed in this stance nearest to `p`, `yaw` (their midpoint and mean
+    /// yaw kept; heights kept).
+    fn place(&self, p: [Vec3; 2], yaw: [f32; 2]) -> ([Vec3; 2], [f32; 2]) {
+        let (c, m) = pair_frame(p, yaw);
+        let d = Mat3::from_rotation_y(m) * Vec3::new(self.half.x, 0.0, self.half.y);
+        (
+            [
+                Vec3::new(c.x + d.x, p[0].y, c.z + d.z),
+                Vec3::new(c.x - d.x, p[1].y, c.z - d.z),
+            ],
+            [m + self.half_yaw, m - self.half_yaw],
+        )
+    }
+}
+
+/// Midpoint and mean yaw of two feet.
+fn pair_frame(p: [Vec3; 2], yaw: [f32; 2]) -> (Vec3, f32) {
+    let c = 0.5 * (p[0] + p[1]);
+    (c, yaw[0] + 0.5 * wrap_pi(yaw[1] - yaw[0]))
+}
+
+/// An angle wrapped into (−π, π].
+fn wrap_pi(a: f32) -> f32 {
+    let t = std::f32::consts::TAU;
+    let mut x = a % t;
+    if x > std::f32::consts::PI {
+        x -= t;
+    } else if x <= -std::f32::consts::PI {
+        x += t;
+    }
+    x
+}
+
+/// Yaw of a foot frame: the heading of its +Z axis about the vertical.
+fn yaw_of(r: Mat3) -> f32 {
+    let fwd = r * Vec3::Z;
+    fwd.x.atan2(fwd.z)
+}
+
 /// One leg: its sole and the joints from the trunk down to the foot.
 #[derive(Debug, Clone)]
 struct Leg {
@@ -177,6 +238,10 @@ pub struct Balance {
     /// The last frame's trunk shift over the support feet (x, z), m: the next frame's
     /// first guess.
     shift: Vec2,
+    /// Where the feet stand relative to each other while both are down (see [`Stance`]).
+    stance: Option<Stance>,
+    /// The stance of the rest pose: the rig stands so when the show starts and ends.
+    rest_stance: Option<Stance>,
     // Buffers.
     rot: Vec<Mat3>,
     pos: Vec<Vec3>,
@@ -245,7 +310,7 @@ impl Balance {
         }
         let n_links = body.links.len().max(n + 1);
         let leg_joint_count = legs.iter().map(|l| l.joints.len()).sum();
-        Ok(Balance {
+        let mut me = Balance {
             cfg,
             standing,
             kin: RigKinematics::new(rig),
@@ -263,10 +328,28 @@ impl Balance {
             history: [Vec3::ZERO; HISTORY],
             history_len: 0,
             shift: Vec2::ZERO,
+            stance: None,
+            rest_stance: None,
             rot: vec![Mat3::IDENTITY; n_links],
             pos: vec![Vec3::ZERO; n_links],
             input: vec![0.0; n],
-        })
+        };
+        if me.legs.len() == 2 {
+            let rest: Vec<f32> = rig
+                .rest_pose_deg()
+                .iter()
+                .zip(&rig.servos)
+                .map(|(d, s)| s.clamp_deg(*d))
+                .collect();
+            me.fk(&rest);
+            let (a, b) = (me.legs[0].sole.link, me.legs[1].sole.link);
+            me.rest_stance = Some(Stance::of(
+                [me.pos[a], me.pos[b]],
+                [yaw_of(me.rot[a]), yaw_of(me.rot[b])],
+            ));
+            me.stance = me.rest_stance;
+        }
+        Ok(me)
     }
 
     /// Whether the stage acts (the rig stands).
@@ -284,6 +367,7 @@ impl Balance {
         self.history_len = 0;
         self.supporting = [true; MAX_SOLES];
         self.shift = Vec2::ZERO;
+        self.stance = self.rest_stance;
     }
 
     /// Balances `angles_deg` (servo order, degrees, inside the limits) in place; see the
@@ -329,13 +413,29 @@ impl Balance {
         }
         // Support feet's targets: the dance's horizontal position and yaw, flat, on the floor.
         let mut targets = [(Vec3::ZERO, Mat3::IDENTITY); MAX_SOLES];
+        let mut yaws = [0.0f32; MAX_SOLES];
         for (k, leg) in self.legs.iter().enumerate() {
             let l = leg.sole.link;
-            let fwd = self.rot[l] * Vec3::Z;
-            let yaw = Mat3::from_rotation_y(fwd.x.atan2(fwd.z));
+            yaws[k] = yaw_of(self.rot[l]);
             let mut p = self.pos[l];
             p.y = floor + leg.sole.below_m - leg.sole.ankle.y;
-            targets[k] = (p, yaw);
+            targets[k] = (p, Mat3::from_rotation_y(yaws[k]));
+        }
+        // Both feet down: they keep the stance they stand in (the rest pose's, or the one
+        // the last step landed in); the dance's midpoint and mean yaw move the trunk.
+        if self.legs.len() == 2 && self.supporting[0] && self.supporting[1] {
+            let p = [targets[0].0, targets[1].0];
+            let y = [yaws[0], yaws[1]];
+            let landed = !(prev_support[0] && prev_support[1]);
+            let stance = match self.stance {
+                Some(st) if !landed => st,
+                _ => Stance::of(p, y),
+            };
+            self.stance = Some(stance);
+            let (p, y) = stance.place(p, y);
+            for k in 0..2 {
+                targets[k] = (p[k], Mat3::from_rotation_y(y[k]));
+            }
         }
         // A support change: re-express the history relative to the new anchor.
         if prev_support != self.supporting && self.history_len > 0 {

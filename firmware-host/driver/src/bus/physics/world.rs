@@ -135,9 +135,8 @@ pub(crate) fn build(
     };
 
     // The floor: a fixed slab whose top is y = 0.
-    let floor = world.insert_body(
-        RigidBodyBuilder::fixed().translation(rv(Vec3::new(0.0, -0.5, 0.0))),
-    );
+    let floor =
+        world.insert_body(RigidBodyBuilder::fixed().translation(rv(Vec3::new(0.0, -0.5, 0.0))));
     world.insert_collider(
         ColliderBuilder::cuboid(50.0, 0.5, 50.0)
             .friction(opts.friction)
