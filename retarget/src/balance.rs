@@ -91,6 +91,9 @@ pub struct BalanceConfig {
     /// Frames per second of the commanded poses (for the accelerations).
     pub fps: f32,
     /// Required distance of the COM and the ZMP inside the support polygon's edge (m).
+    /// Default 2 cm, twice the floor: the plan assumes servos that follow it
+    /// exactly, and real ones sag and lag (under `--bus physics` humanoid20 fell once in
+    /// four 60-s shows at 1 cm, in none at 2 cm; see the 2026-12-17 balance record).
     pub margin_m: f32,
     /// A stepping sole whose centre comes this close to the floor starts to carry weight (m).
     pub support_enter_m: f32,
@@ -106,7 +109,7 @@ impl Default for BalanceConfig {
     fn default() -> Self {
         BalanceConfig {
             fps: 30.0,
-            margin_m: 0.01,
+            margin_m: 0.02,
             support_enter_m: 0.008,
             support_exit_m: 0.015,
             max_tilt_deg: 2.0,

@@ -35,6 +35,13 @@ pub(crate) enum Source {
 
 /// A frame older than this (relative to the play time) when it arrives counts as late.
 const LATE_FRAME_S: f64 = 1.0 / 30.0;
+/// A present position that changes by no more than this between reads has not moved
+/// (just over one XL430 encoder tick, 0.088°).
+const STILL_DEG: f32 = 0.1;
+/// This many still reads in a row: the servo has stopped where it is.
+const STILL_READS: u16 = 10;
+/// A stopped servo this close to its goal counts as on it (beyond: something blocks it).
+const STALLED_MAX_DEG: f32 = 8.0;
 /// Commands within this of a pose count as on it (the guard lands exactly).
 const ON_POSE_DEG: f32 = 0.01;
 /// Reads retried at start before giving up.
@@ -84,6 +91,8 @@ pub(crate) struct Engine {
     pos: Vec<f32>,
     /// Latest finite present position per servo (NaN until known).
     last_pos: Vec<f32>,
+    /// Consecutive reads over which each servo's present position did not move.
+    still_reads: Vec<u16>,
     misses: Vec<u32>,
     dropped: Vec<bool>,
     phase: LoopPhase,
@@ -204,6 +213,7 @@ impl Engine {
             raw: vec![0.0; n],
             cmd,
             last_pos: pos.clone(),
+            still_reads: vec![0; n],
             pos,
             misses: vec![0; n],
             dropped: vec![false; n],
@@ -441,8 +451,18 @@ impl Engine {
             match self.bus.read_positions_deg(&mut self.pos) {
                 Ok(()) => {
                     read_ok = true;
-                    for (l, p) in self.last_pos.iter_mut().zip(&self.pos) {
+                    for ((l, p), still) in self
+                        .last_pos
+                        .iter_mut()
+                        .zip(&self.pos)
+                        .zip(self.still_reads.iter_mut())
+                    {
                         if p.is_finite() {
+                            *still = if (*p - *l).abs() <= STILL_DEG {
+                                still.saturating_add(1)
+                            } else {
+                                0
+                            };
                             *l = *p;
                         }
                     }
@@ -506,7 +526,11 @@ impl Engine {
             let cmd_ok = (s.cmd[i] - goal).abs() <= ON_POSE_DEG
                 && s.guard.velocity(i).abs() <= ON_POSE_DEG / s.period_s as f32;
             let p = s.last_pos[i];
-            cmd_ok && (!p.is_finite() || (p - goal).abs() <= s.cfg.settle_tol_deg)
+            // Near the goal, or stopped short of it under load (a P-only position loop
+            // holding a weight never gets closer; waiting would only time out).
+            let near = !p.is_finite() || (p - goal).abs() <= s.cfg.settle_tol_deg;
+            let stopped = s.still_reads[i] >= STILL_READS && (p - goal).abs() <= STALLED_MAX_DEG;
+            cmd_ok && (near || stopped)
         })
     }
 
