@@ -284,3 +284,65 @@ fn the_stand_pose_is_balanced_as_it_is() {
         .fold(0.0, f32::max);
     assert!(moved < 0.1, "{moved}");
 }
+
+/// Horizontal offset of the right foot link from the left (x, z) in the left foot's own
+/// heading frame, and their relative yaw (degrees), at `pose`: what friction keeps while
+/// both feet are down (the trunk may turn over them).
+fn stance_of(rig: &Rig, pose: &[f32]) -> (glam::Vec2, f32) {
+    let kin = retarget::mapping::RigKinematics::new(rig);
+    let n = rig.servos.len() + 1;
+    let (mut rot, mut pos) = (vec![glam::Mat3::IDENTITY; n], vec![glam::Vec3::ZERO; n]);
+    kin.link_poses(
+        glam::Mat3::IDENTITY,
+        glam::Vec3::ZERO,
+        pose,
+        &mut rot,
+        &mut pos,
+    );
+    let (l, r) = (
+        servo(rig, "left_ankle_roll") + 1,
+        servo(rig, "right_ankle_roll") + 1,
+    );
+    let yaw = |m: glam::Mat3| {
+        let f = m * glam::Vec3::Z;
+        f.x.atan2(f.z)
+    };
+    let d = glam::Mat3::from_rotation_y(yaw(rot[l])).transpose() * (pos[r] - pos[l]);
+    (
+        glam::Vec2::new(d.x, d.z),
+        (yaw(rot[r]) - yaw(rot[l])).to_degrees(),
+    )
+}
+
+#[test]
+fn two_planted_feet_keep_their_stance_whatever_the_dance_asks() {
+    // The dance spreads the legs 6° (hip rolls out, ankle rolls back: soles flat, but
+    // 6 cm further apart) and turns one foot in: with both feet on the floor that is a
+    // slide friction forbids. Balance keeps the rest pose's stance; the trunk moves.
+    let rig = humanoid();
+    let (rest_d, rest_yaw) = stance_of(&rig, &rig.rest_pose_deg());
+    let mut pose = stand(&rig);
+    pose[servo(&rig, "left_hip_roll")] = 6.0;
+    pose[servo(&rig, "left_ankle_roll")] = -6.0;
+    pose[servo(&rig, "right_hip_roll")] = 6.0;
+    pose[servo(&rig, "right_ankle_roll")] = -6.0;
+    pose[servo(&rig, "right_hip_yaw")] = 8.0;
+    let (asked_d, _) = stance_of(&rig, &pose);
+    assert!(
+        (asked_d - rest_d).length() > 0.02,
+        "the test pose must move the feet apart: {asked_d} vs {rest_d}"
+    );
+    let (out, r) = hold(&rig, &pose, 10);
+    assert_eq!(r.support_mask, 0b11, "{r:?}");
+    let (d, yaw) = stance_of(&rig, &out);
+    assert!(
+        (d - rest_d).length() < 1e-3,
+        "stance {d} m, at rest {rest_d} m"
+    );
+    assert!(
+        (yaw - rest_yaw).abs() < 0.2,
+        "relative yaw {yaw}°, at rest {rest_yaw}°"
+    );
+    assert!(r.sole_tilt_deg < 0.5 && !r.safe_stand, "{r:?}");
+    assert!(in_limits(&rig, &out));
+}

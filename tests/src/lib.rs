@@ -81,6 +81,30 @@ pub fn write_test_track(dir: &std::path::Path, seconds: f64) -> PathBuf {
     path
 }
 
+/// Where Debian's `sonic-pi-samples` puts its CC0 loops (installed by `.ci/setup`).
+pub const SONIC_PI_SAMPLES: &str = "/usr/share/sonic-pi/samples";
+
+/// The CC0 Sonic Pi loop `name` (e.g. `loop_tabla`) repeated to `seconds`, written as a
+/// WAV into `dir`: a real recorded groove as long as a test needs. Panics with the
+/// install hint when the package is missing (tests only).
+pub fn write_looped_sample(dir: &std::path::Path, name: &str, seconds: f64) -> PathBuf {
+    let src = std::path::Path::new(SONIC_PI_SAMPLES).join(format!("{name}.flac"));
+    let audio = music::audio::decode_file(&src).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; install the Debian package sonic-pi-samples (`sudo apt-get install \
+             sonic-pi-samples`, or run `.ci/setup`)",
+            src.display()
+        )
+    });
+    assert!(!audio.samples.is_empty(), "{} is empty", src.display());
+    let want = (seconds * f64::from(audio.sample_rate)).round() as usize;
+    let samples: Vec<f32> = audio.samples.iter().copied().cycle().take(want).collect();
+    let path = dir.join(format!("{name}_{seconds:.0}s.wav"));
+    corpus::synth::music::wav::write_wav(&path, &samples, audio.sample_rate)
+        .expect("write looped sample");
+    path
+}
+
 /// Number of image frames in a GIF file (walks its blocks; panics on a malformed file).
 pub fn gif_frame_count(b: &[u8]) -> usize {
     fn skip_sub_blocks(b: &[u8], mut i: usize) -> usize {

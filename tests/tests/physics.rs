@@ -1,49 +1,94 @@
-//! `--bus physics` end to end: the default show on humanoid20 without balance falls (the
-//! issue's finding, for the balance work to turn around), the run is deterministic, and
-//! the physics columns and summary are written.
+//! `--bus physics` end to end, humanoid20 on the floor: with balance (the default) the
+//! default show and three other tracks stand for their whole length — never falling,
+//! never touching themselves, the soles sliding less than 2 cm; the same shows with
+//! `--no-balance` fall within seconds (so these tests can fail); runs are deterministic.
+//! Mounted rigs under physics are covered in the driver's `bus_physics` tests.
 
-use mathdance_e2e::mathdance;
+use mathdance_e2e::{mathdance, write_looped_sample};
+use serde_json::Value;
 use std::path::Path;
 
-fn replay(dir: &Path) {
+/// Runs `replay` with `args` on the physics bus into `dir`; returns `summary.json`.
+fn replay(dir: &Path, args: &[&str]) -> Value {
     let o = mathdance()
-        .args([
-            "replay",
-            "--fast",
-            "--bus",
-            "physics",
-            "--duration",
-            "6",
-            "--no-preview",
-            "--out-dir",
-        ])
+        .args(["replay", "--fast", "--bus", "physics", "--no-preview"])
+        .args(args)
+        .arg("--out-dir")
         .arg(dir)
         .output()
         .expect("run mathdance");
     assert!(
         o.status.success(),
-        "replay failed: {}",
+        "replay {args:?} failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+        .expect("summary JSON")
+}
+
+/// The issue's bar for a balanced show: stands, no self-contact, soles slide < 2 cm,
+/// the balance stage kept its margin and never had to give up.
+fn assert_stands(s: &Value, what: &str, min_s: f64) {
+    let p = &s["physics"];
+    assert_eq!(p["support"], "standing", "{what}: {p}");
+    assert_eq!(p["fell"], false, "{what} fell: {p}");
+    assert!(
+        p["simulated_s"].as_f64().unwrap_or(0.0) >= min_s,
+        "{what}: {p}"
+    );
+    assert_eq!(p["self_contact_substeps"], 0, "{what}: {p}");
+    let slip = p["max_foot_slip_m"].as_f64().unwrap_or(f64::INFINITY);
+    assert!(slip <= 0.02, "{what}: soles slid {slip} m");
+    let b = &s["safety"]["balance"];
+    assert_eq!(b["on"], true, "{what}: {b}");
+    assert!(
+        b["margin_min_mm"].as_f64().unwrap_or(-1.0) >= 10.0,
+        "{what}: {b}"
+    );
+    assert_eq!(s["safety"]["safe_stand"], false, "{what}: {}", s["safety"]);
+}
+
+fn assert_falls(s: &Value, what: &str) {
+    let p = &s["physics"];
+    assert_eq!(p["fell"], true, "{what} stood without balance: {p}");
+    let t = p["fell_at_s"].as_f64().expect("fell_at_s");
+    assert!(t < 10.0, "{what} fell only at {t} s");
 }
 
 #[test]
-fn the_default_show_falls_without_balance_and_the_same_run_gives_the_same_telemetry() {
+fn the_default_show_stands_with_balance_and_falls_without() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let on = replay(&tmp.path().join("on"), &[]);
+    assert_stands(&on, "the default show", 30.0);
+    let off = replay(
+        &tmp.path().join("off"),
+        &["--no-balance", "--duration", "8"],
+    );
+    assert_falls(&off, "the default show");
+}
+
+#[test]
+fn three_recorded_grooves_stand_for_60_s_with_balance_and_fall_without() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    for name in ["loop_safari", "loop_compus", "loop_tabla"] {
+        let track = write_looped_sample(tmp.path(), name, 60.0);
+        let track = track.to_str().expect("utf-8 path");
+        let on = replay(&tmp.path().join(format!("{name}_on")), &[track]);
+        assert_stands(&on, name, 60.0);
+        let off = replay(
+            &tmp.path().join(format!("{name}_off")),
+            &[track, "--no-balance", "--duration", "8"],
+        );
+        assert_falls(&off, name);
+    }
+}
+
+#[test]
+fn the_same_physics_run_gives_the_same_telemetry() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
-    replay(&a);
-    replay(&b);
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(a.join("summary.json")).expect("summary.json"),
-    )
-    .expect("summary JSON");
-    let p = &summary["physics"];
-    assert_eq!(p["support"], "standing", "{p}");
-    assert_eq!(p["fell"], true, "{p}");
-    let t = p["fell_at_s"].as_f64().expect("fell_at_s");
-    // The issue saw it topple within 1.1–1.4 s of the first crouch; the plant's clock
-    // starts when the bus opens, a little before the first command.
-    assert!((0.5..4.0).contains(&t), "fell at {t} s");
+    replay(&a, &["--duration", "4"]);
+    replay(&b, &["--duration", "4"]);
     let tel_a = std::fs::read_to_string(a.join("telemetry.csv")).expect("telemetry");
     let tel_b = std::fs::read_to_string(b.join("telemetry.csv")).expect("telemetry");
     let header = tel_a.lines().next().unwrap_or_default();

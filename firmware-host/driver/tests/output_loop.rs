@@ -70,7 +70,10 @@ fn soft_start_ramps_from_the_present_pose_at_reduced_speed() {
     for k in 1..writes.len() {
         let v = f64::from(writes[k - 1].1[0] - writes[k].1[0]) / dt;
         assert!(v >= -1e-3, "soft start moved away from the target at {k}");
-        assert!(v <= 30.0 * 1.0001 + 1e-3, "soft start too fast: {v} °/s");
+        assert!(
+            v <= 30.0 * 1.0001 + 1e-3,
+            "soft start too fast: {v} °/s at tick {k}"
+        );
         peak = peak.max(v);
         if reached.is_none() && writes[k].1[0].abs() < 1e-3 {
             reached = Some(writes[k].0 - writes[0].0);
@@ -81,8 +84,9 @@ fn soft_start_ramps_from_the_present_pose_at_reduced_speed() {
         "ramp should use the soft speed, peaked at {peak}"
     );
     let reached = reached.expect("reached the first target");
-    // 40° at 30 °/s is 1.33 s, plus acceleration/braking at 1000 °/s².
-    assert!((1.3..1.5).contains(&reached), "reached after {reached} s");
+    // A coordinated move (every servo on one smoothstep) peaking at 30 °/s: 40° take
+    // 1.5 × 40 / 30 = 2 s.
+    assert!((1.95..2.1).contains(&reached), "reached after {reached} s");
 }
 
 #[test]

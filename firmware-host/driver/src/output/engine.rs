@@ -420,6 +420,9 @@ impl Engine {
             let settled = self.all_live(|s, i| {
                 (s.cmd[i] - s.raw[i]).abs() <= s.cfg.settle_tol_deg || !s.raw[i].is_finite()
             });
+            // A coordinated move hands over only at its end (no kink into full speed).
+            let settled =
+                settled && (self.transition.goal().is_none() || self.transition.weight(now) >= 1.0);
             let timed_out = now - self.phase_since_s > self.cfg.soft_start_max_s;
             if sample != Sample::Empty && (settled || timed_out) {
                 self.set_phase(LoopPhase::Running, now);
