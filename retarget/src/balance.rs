@@ -47,7 +47,7 @@
 // small dense solves index rows and columns: index loops read as the maths does.
 #![allow(clippy::needless_range_loop)]
 
-use crate::body::{BodyModel, Sole, Support};
+use crate::body::{Actuator, BodyModel, Sole, Support, POSITION_P_GAIN};
 use crate::mapping::RigKinematics;
 use crate::rig::Rig;
 use crate::rig_error::RigError;
@@ -103,6 +103,13 @@ pub struct BalanceConfig {
     pub max_tilt_deg: f32,
     /// The ZMP this far outside the polygon after correction: balance is lost (m).
     pub zmp_give_up_m: f32,
+    /// Pre-load the support legs against their servos' sag: each leg joint is commanded
+    /// past its planned angle by the deflection its position loop (at
+    /// [`crate::body::POSITION_P_GAIN`]) will have under the pose's static load, so the
+    /// legs end where the plan put them. Without it humanoid20's knees sit 2–3° deeper
+    /// than planned in a crouch, its centre of mass ~1 cm behind, and it tipped over
+    /// backwards in 11 of 20 real songs under `--bus physics`.
+    pub sag_compensation: bool,
 }
 
 impl Default for BalanceConfig {
@@ -114,6 +121,7 @@ impl Default for BalanceConfig {
             support_exit_m: 0.015,
             max_tilt_deg: 2.0,
             zmp_give_up_m: 0.03,
+            sag_compensation: true,
         }
     }
 }
@@ -234,6 +242,8 @@ pub struct Balance {
     axes: Vec<Vec3>,
     min_deg: Vec<f32>,
     max_deg: Vec<f32>,
+    /// Each servo's position-loop stiffness (N·m/rad; 0: unknown, not compensated).
+    stiffness: Vec<f32>,
     // State.
     supporting: [bool; MAX_SOLES],
     history: [Vec3; HISTORY],
@@ -313,6 +323,14 @@ impl Balance {
         }
         let n_links = body.links.len().max(n + 1);
         let leg_joint_count = legs.iter().map(|l| l.joints.len()).sum();
+        let stiffness = (0..n)
+            .map(|i| {
+                body.links
+                    .get(BodyModel::link_of_servo(i))
+                    .and_then(|l| l.actuator)
+                    .map_or(0.0, |a| a.stiffness_nm_per_rad(POSITION_P_GAIN))
+            })
+            .collect();
         let mut me = Balance {
             cfg,
             standing,
@@ -327,6 +345,7 @@ impl Balance {
                 .collect(),
             min_deg: rig.servos.iter().map(|s| s.min_deg).collect(),
             max_deg: rig.servos.iter().map(|s| s.max_deg).collect(),
+            stiffness,
             supporting: [true; MAX_SOLES],
             history: [Vec3::ZERO; HISTORY],
             history_len: 0,
@@ -514,6 +533,9 @@ impl Balance {
                 intervened |= d > 1e-4;
             }
         }
+        if self.cfg.sag_compensation {
+            self.preload_legs(floor, angles_deg);
+        }
         let margin_m = eval.com_margin.min(eval.zmp_margin);
         let safe_stand = tilt > self.cfg.max_tilt_deg
             || eval.com_margin < 0.0
@@ -538,6 +560,72 @@ impl Balance {
             sole_height_m: height,
             support_mask: mask,
             safe_stand,
+        }
+    }
+
+    /// Commands each support leg's joints past the planned pose by the sag their position
+    /// loops will have under its static load (the link buffers hold the planned pose).
+    ///
+    /// The load: the body's weight on the floor, split between two support feet by
+    /// where the COM lies between them, each foot's share pushing up under the COM's
+    /// forward position (its centre of pressure) at the foot's own width; less the weight
+    /// of the leg's links below the joint. A joint loaded with torque `τ` about its axis
+    /// settles at `goal + τ / K`, so the goal is the plan minus `τ / K` (at most the
+    /// loop's saturation angle; inside the limits).
+    fn preload_legs(&self, floor: f32, angles_deg: &mut [f32]) {
+        let c = self.body.com_world(&self.rot, &self.pos);
+        let weight = self.body.total_mass_kg() * GRAVITY_M_S2;
+        let centre = |k: usize| {
+            let s = &self.legs[k].sole;
+            self.pos[s.link] + self.rot[s.link] * s.center()
+        };
+        let mut share = [0.0f32; MAX_SOLES];
+        let down: usize = self
+            .supporting
+            .iter()
+            .take(self.legs.len())
+            .filter(|s| **s)
+            .count();
+        if down == 2 && self.legs.len() == 2 {
+            let (a, b) = (centre(0), centre(1));
+            let ab = Vec2::new(b.x - a.x, b.z - a.z);
+            let t = (Vec2::new(c.x - a.x, c.z - a.z).dot(ab) / ab.length_squared().max(1e-9))
+                .clamp(0.0, 1.0);
+            share = [1.0 - t, t];
+        } else if down == 1 {
+            for (k, s) in share.iter_mut().enumerate().take(self.legs.len()) {
+                *s = if self.supporting[k] { 1.0 } else { 0.0 };
+            }
+        } else {
+            return;
+        }
+        let sat_deg = Actuator::saturation_rad(POSITION_P_GAIN).to_degrees();
+        for (k, leg) in self.legs.iter().enumerate() {
+            if share[k] <= 0.0 {
+                continue;
+            }
+            let foot = centre(k);
+            let cop = Vec3::new(foot.x, floor, c.z);
+            let push = Vec3::new(0.0, share[k] * weight, 0.0);
+            for (m, &j) in leg.joints.iter().enumerate() {
+                let kj = self.stiffness[j];
+                if kj <= 0.0 {
+                    continue;
+                }
+                let link = BodyModel::link_of_servo(j);
+                let o = self.pos[link];
+                let axis = self.rot[link] * self.axes[j];
+                let mut tau = axis.dot((cop - o).cross(push));
+                for &below in &leg.joints[m..] {
+                    let l = BodyModel::link_of_servo(below);
+                    let bl = &self.body.links[l];
+                    let cl = self.pos[l] + self.rot[l] * bl.com;
+                    let g = Vec3::new(0.0, -bl.mass_kg * GRAVITY_M_S2, 0.0);
+                    tau += axis.dot((cl - o).cross(g));
+                }
+                let sag_deg = (tau / kj).to_degrees().clamp(-sat_deg, sat_deg);
+                angles_deg[j] = (angles_deg[j] - sag_deg).clamp(self.min_deg[j], self.max_deg[j]);
+            }
         }
     }
 

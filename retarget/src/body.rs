@@ -192,7 +192,30 @@ pub struct Actuator {
     pub no_load_speed_deg_s: f32,
 }
 
+/// PWM at full duty on the Dynamixel X series (Goal PWM limit 885).
+pub const FULL_PWM: f32 = 885.0;
+/// The XL430-W250's factory Position P Gain.
+pub const FACTORY_POSITION_P_GAIN: f32 = 640.0;
+/// The Position P Gain mathdance takes an X-series servo of a standing rig to run at:
+/// 4 × factory (full duty at 44 ticks, 3.9°). At the factory gain humanoid20's ankles are
+/// softer than gravity's pull on its 0.36 m-high centre of mass and it sags over; the
+/// physics rig simulates this gain and balance pre-loads the legs for it.
+pub const POSITION_P_GAIN: f32 = 4.0 * FACTORY_POSITION_P_GAIN;
+
 impl Actuator {
+    /// Position error (rad) at which an X-series P loop of Position P Gain `p_gain`
+    /// reaches full duty (`PWM = gain / 128 · error_ticks`, 4096 ticks a turn).
+    pub fn saturation_rad(p_gain: f32) -> f32 {
+        let kpp = (p_gain / 128.0).max(1e-3);
+        FULL_PWM / kpp * std::f32::consts::TAU / 4096.0
+    }
+
+    /// Stiffness of that loop below saturation (N·m/rad): the stall torque reached at
+    /// [`Actuator::saturation_rad`].
+    pub fn stiffness_nm_per_rad(&self, p_gain: f32) -> f32 {
+        self.stall_torque_nm / Self::saturation_rad(p_gain)
+    }
+
     /// The datasheet figures of servo models mathdance knows (at their usual supply):
     /// `XL430-W250` at 11.1 V: 1.4 N·m stall, 57 rpm no-load.
     pub fn for_model(model: &str) -> Option<Actuator> {

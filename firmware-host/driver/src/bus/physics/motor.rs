@@ -15,16 +15,14 @@
 
 use retarget::Actuator;
 
-/// PWM at full duty on the X series (Goal PWM limit 885).
-pub const FULL_PWM: f32 = 885.0;
-/// The XL430-W250's factory Position P Gain.
-pub const FACTORY_POSITION_P_GAIN: f32 = 640.0;
+pub use retarget::body::{FACTORY_POSITION_P_GAIN, FULL_PWM};
 /// The gain the physics rig runs every servo at by default: 4 × factory (saturation at
 /// 44 ticks, 3.9°; 20.6 N·m/rad for an XL430). At the factory gain the ankles' 2 × 5.2
 /// N·m/rad is less than the 12.5 N·m/rad gravity stiffness of humanoid20 standing (its
 /// centre of mass 0.36 m over the ankles): it sags over and falls within 2 s; 2 × the
-/// factory gain still falls; 4 × stands.
-pub const LEG_POSITION_P_GAIN: f32 = 4.0 * FACTORY_POSITION_P_GAIN;
+/// factory gain still falls; 4 × stands. Balance assumes the same gain
+/// ([`retarget::body::POSITION_P_GAIN`]).
+pub const LEG_POSITION_P_GAIN: f32 = retarget::body::POSITION_P_GAIN;
 /// Viscous friction of the gear train with torque off (N·m·s/rad).
 const FREE_DAMPING: f32 = 0.01;
 /// Coulomb-ish drag of the gear train with torque off (N·m): the most the joint resists.
@@ -60,12 +58,10 @@ impl ServoMotor {
     /// The motor of `actuator` under a controller with Position P Gain `p_gain` on a
     /// 4096-tick encoder.
     pub fn new(actuator: Actuator, p_gain: f32) -> ServoMotor {
-        let kpp = (p_gain / 128.0).max(1e-3);
-        let saturation_ticks = FULL_PWM / kpp;
         ServoMotor {
             stall_torque_nm: actuator.stall_torque_nm,
             no_load_rad_s: actuator.no_load_speed_deg_s.to_radians(),
-            saturation_rad: saturation_ticks * std::f32::consts::TAU / 4096.0,
+            saturation_rad: Actuator::saturation_rad(p_gain),
         }
     }
 
