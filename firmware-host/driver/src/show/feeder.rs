@@ -176,7 +176,11 @@ mod tests {
         assert!((a.t_s + 1.0 / 30.0).abs() < 1e-12);
         assert!(b.t_s.abs() < 1e-12);
         assert_eq!(a.deg.len(), rig.servos.len());
-        assert!(b.deg.iter().all(|d| d.abs() < 1e-4), "{:?}", b.deg);
+        // The rest pose; a standing rig's legs (servos 8..) carry balance's pre-load
+        // against their servos' sag, a fraction of a degree.
+        assert!(b.deg[..8].iter().all(|d| d.abs() < 1e-4), "{:?}", b.deg);
+        assert!(b.deg[8..].iter().all(|d| d.abs() < 1.0), "{:?}", b.deg);
+        assert!(b.deg[8..].iter().any(|d| d.abs() > 0.01), "{:?}", b.deg);
     }
 
     #[test]
