@@ -122,9 +122,23 @@ fn corrections_respect_the_joint_limits_and_reach_the_clearance() {
 }
 
 /// Runs a fresh balance stage standing (the `stand` pose) for a second, then `frames`
-/// copies of `pose`, the dance moving there over one second; the last report.
+/// copies of `pose`, the dance moving there over one second; the last report. The plan
+/// alone: without the legs' pre-load against servo sag (its own test below).
 fn hold(rig: &Rig, pose: &[f32], frames: usize) -> (Vec<f32>, retarget::balance::BalanceReport) {
-    let mut b = Balance::new(rig, BalanceConfig::default()).unwrap();
+    hold_with(rig, pose, frames, false)
+}
+
+fn hold_with(
+    rig: &Rig,
+    pose: &[f32],
+    frames: usize,
+    sag_compensation: bool,
+) -> (Vec<f32>, retarget::balance::BalanceReport) {
+    let cfg = BalanceConfig {
+        sag_compensation,
+        ..BalanceConfig::default()
+    };
+    let mut b = Balance::new(rig, cfg).unwrap();
     let start = stand(rig);
     let mut out = pose.to_vec();
     let mut last = Default::default();
@@ -345,4 +359,46 @@ fn two_planted_feet_keep_their_stance_whatever_the_dance_asks() {
     );
     assert!(r.sole_tilt_deg < 0.5 && !r.safe_stand, "{r:?}");
     assert!(in_limits(&rig, &out));
+}
+
+#[test]
+fn the_support_legs_are_preloaded_against_sag_and_nothing_else_is() {
+    // A crouch: the knees carry the trunk's weight, so their servos would sag deeper; the commands lead the plan by the loop's deflection, at
+    // most its saturation angle (3.9° at the assumed gain), on leg joints only.
+    let rig = humanoid();
+    let mut pose = stand(&rig);
+    for side in ["left", "right"] {
+        pose[servo(&rig, &format!("{side}_hip_pitch"))] = 15.0;
+        pose[servo(&rig, &format!("{side}_knee"))] = 30.0;
+        pose[servo(&rig, &format!("{side}_ankle_pitch"))] = 15.0;
+    }
+    let (plan, _) = hold_with(&rig, &pose, 10, false);
+    let (cmd, r) = hold_with(&rig, &pose, 10, true);
+    assert!(!r.safe_stand, "{r:?}");
+    let sat = retarget::Actuator::saturation_rad(retarget::body::POSITION_P_GAIN).to_degrees();
+    for i in 0..8 {
+        assert_eq!(cmd[i], plan[i], "servo {i} is not a leg joint");
+    }
+    let mut largest = 0.0f32;
+    for i in 8..rig.servos.len() {
+        let d = (cmd[i] - plan[i]).abs();
+        assert!(
+            d <= sat + 1e-3,
+            "servo {i}: {d}° beyond the saturation {sat}°"
+        );
+        largest = largest.max(d);
+    }
+    assert!(
+        largest > 0.3,
+        "a crouch loads the legs: largest pre-load {largest}°"
+    );
+    // The knees are loaded to bend deeper: their command is shallower than the plan.
+    let knee = servo(&rig, "left_knee");
+    assert!(
+        cmd[knee] < plan[knee],
+        "knee {} vs plan {}",
+        cmd[knee],
+        plan[knee]
+    );
+    assert!(in_limits(&rig, &cmd));
 }
