@@ -107,3 +107,32 @@ fn the_same_physics_run_gives_the_same_telemetry() {
         "two identical runs wrote different telemetry"
     );
 }
+
+#[test]
+fn a_knee_that_dies_mid_show_leaves_the_rig_held_standing_not_toppled() {
+    // Servo 12 (left knee) stops answering and obeying at 6 s. Easing the others to rest
+    // around the stuck knee (what a mounted rig does) folded humanoid20 over at 9.8 s;
+    // a standing rig is held where it stood, torque on, and the run says so.
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path().join("dead");
+    let o = mathdance()
+        .args(["replay", "--fast", "--no-preview", "--duration", "12"])
+        .args(["--bus", "physics+dead=12@6s", "--out-dir"])
+        .arg(&dir)
+        .output()
+        .expect("run mathdance");
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("held where it stood"), "{err}");
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+            .expect("summary JSON");
+    assert_eq!(s["held_standing"], true, "{s}");
+    assert_eq!(s["torque_off"], false, "{s}");
+    assert_eq!(s["physics"]["fell"], false, "{}", s["physics"]);
+}

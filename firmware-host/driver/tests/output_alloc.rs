@@ -58,6 +58,7 @@ fn steady_state_ticks_do_not_allocate() {
         actuator_latency_s: 0.03,
         on_fault: FaultAction::DropServo,
         soft_move_min_s: 0.0,
+        hold_on_fault: false,
     };
     let sim = SimClock::new();
     let clock: Arc<dyn Clock> = Arc::new(sim.clone());

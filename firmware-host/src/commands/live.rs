@@ -254,6 +254,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "bus_errors": r.bus_errors,
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
+        "held_standing": r.held_standing,
         "physics": super::model_arg::physics_json(r),
         "safety": super::safety_report::summary_json(&outcome.safety, !args.no_balance),
     });

@@ -204,7 +204,15 @@ pub fn show_result(outcome: &ShowOutcome, failed: &str) -> anyhow::Result<()> {
         ShowEnd::Finished if matches!(r.end, EndReason::StreamEnded) => Ok(()),
         ShowEnd::Finished | ShowEnd::LoopEnded => Err(Exit::new(
             EXIT_FAULT,
-            format!("the show ended early: {}; the rig was eased to rest", r.end),
+            if r.held_standing {
+                format!(
+                    "the show ended early: {}; the standing rig is held where it stood, \
+                     torque on: support it before turning it off",
+                    r.end
+                )
+            } else {
+                format!("the show ended early: {}; the rig was eased to rest", r.end)
+            },
         )
         .into()),
         ShowEnd::Interrupted => Err(Exit::new(

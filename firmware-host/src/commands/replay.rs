@@ -317,6 +317,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "bus_errors": r.bus_errors,
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
+        "held_standing": r.held_standing,
         "period_error_p99_ms": r.timing.period_error.quantile(0.99).map(|s| s * 1e3),
         "physics": physics_json(r),
         "safety": super::safety_report::summary_json(&outcome.safety, !args.no_balance),

@@ -35,6 +35,8 @@ pub(crate) enum Source {
 
 /// A frame older than this (relative to the play time) when it arrives counts as late.
 const LATE_FRAME_S: f64 = 1.0 / 30.0;
+/// How long a standing rig is held (and watched) after a fault before the run ends.
+const FAULT_HOLD_S: f64 = 2.0;
 /// A present position that changes by no more than this between reads has not moved
 /// (just over one XL430 encoder tick, 0.088°).
 const STILL_DEG: f32 = 0.1;
@@ -91,6 +93,8 @@ pub(crate) struct Engine {
     pos: Vec<f32>,
     /// Latest finite present position per servo (NaN until known).
     last_pos: Vec<f32>,
+    /// Since when a standing rig is held in place after a fault (then the run ends).
+    fault_hold_since: Option<f64>,
     /// Consecutive reads over which each servo's present position did not move.
     still_reads: Vec<u16>,
     misses: Vec<u32>,
@@ -190,6 +194,7 @@ impl Engine {
             faults: Vec::with_capacity(n),
             servos: Vec::new(),
             torque_off: false,
+            held_standing: false,
             realtime: false,
             telemetry_rows_dropped: 0,
             telemetry_error: None,
@@ -214,6 +219,7 @@ impl Engine {
             cmd,
             last_pos: pos.clone(),
             still_reads: vec![0; n],
+            fault_hold_since: None,
             pos,
             misses: vec![0; n],
             dropped: vec![false; n],
@@ -486,6 +492,14 @@ impl Engine {
         self.push_telemetry(now, read_ok);
         self.publish_view(now, !self.estopped_at_start);
 
+        // A standing rig held after a fault: the run ends once it has settled, torque on.
+        if let Some(since) = self.fault_hold_since {
+            if now - since >= FAULT_HOLD_S {
+                self.report.held_standing = true;
+                return self.end_run(now, false);
+            }
+        }
+
         // Completion of a soft stop or of a pose move.
         match (&self.source, self.phase) {
             (_, LoopPhase::SoftStop) => {
@@ -611,6 +625,9 @@ impl Engine {
 
     /// The phase machine: picks how to drive the guard this tick.
     fn decide(&mut self, now: f64, sample: Sample) -> Drive {
+        if self.fault_hold_since.is_some() {
+            return Drive::Hold;
+        }
         let soft = self.cfg.soft_vel_frac;
         if let Source::Pose { .. } = self.source {
             return match self.phase {
@@ -806,6 +823,18 @@ impl Engine {
                     self.dropped[i] = true;
                     if self.dropped.iter().all(|d| *d) {
                         self.begin_soft_stop(EndReason::ServoFault { servo: name }, now);
+                    }
+                }
+                FaultAction::StopRig if self.rig.hold_on_fault => {
+                    if self.fault_hold_since.is_none() {
+                        tracing::warn!(
+                            t_s = now,
+                            servo = %name,
+                            "standing rig: holding every servo where it is"
+                        );
+                        self.stop_reason = Some(EndReason::ServoFault { servo: name });
+                        self.fault_hold_since = Some(now);
+                        self.set_phase(LoopPhase::Hold, now);
                     }
                 }
                 FaultAction::StopRig => {

@@ -204,6 +204,9 @@ pub struct RunReport {
     /// Whether the final torque-off succeeded (false also when the run left torque on on
     /// purpose, see `move_to_pose`).
     pub torque_off: bool,
+    /// A servo faulted on a standing rig and the rig was held where it stood, torque on
+    /// (easing the others to rest around a stuck joint, or letting go, would topple it).
+    pub held_standing: bool,
     /// Whether the loop thread got its real-time priority (see
     /// `OutputConfig::realtime_priority`).
     pub realtime: bool,
@@ -247,7 +250,13 @@ impl fmt::Display for RunReport {
                 ""
             },
             self.end,
-            if self.torque_off { "off" } else { "on" }
+            if self.torque_off {
+                "off"
+            } else if self.held_standing {
+                "on (a standing rig is held where it stood: support it before turning it off)"
+            } else {
+                "on"
+            }
         )?;
         writeln!(
             f,

@@ -35,6 +35,10 @@ pub struct OutputRig {
     /// over at least this long. Long for a standing rig (its centre of mass must not be
     /// thrown over its feet), 0 for a mounted one (speed and acceleration decide).
     pub soft_move_min_s: f64,
+    /// On a fault that stops the rig, hold every servo where it is with torque on
+    /// instead of easing to rest: a standing rig (its weight on a stuck joint would fold
+    /// it over if the others moved, and it falls if let go).
+    pub hold_on_fault: bool,
 }
 
 impl OutputRig {
@@ -107,6 +111,7 @@ impl From<&retarget::rig::Rig> for OutputRig {
                 retarget::Support::Standing => STANDING_SOFT_MOVE_S,
                 retarget::Support::Mounted => 0.0,
             },
+            hold_on_fault: rig.support == retarget::Support::Standing,
         }
     }
 }
