@@ -245,7 +245,10 @@ impl Builder {
             genre: st.genre.and_then(music::genres::genre_name),
             track: cue.chosen(),
             started: cue.started(),
-            balance_margin_m: info.balance_margin_m,
+            balance_margin_m: view
+                .balance_margin_m()
+                .map(|m| (f64::from(m) * 1e4).round() / 1e4)
+                .or(info.balance_margin_m),
             faults: st.faults.len() + usize::from(st.bus_fault),
             servos,
             dancer,

@@ -12,7 +12,7 @@ use super::frames::MAX_SERVOS;
 use super::LoopPhase;
 use crate::bus::ServoHealth;
 use retarget::FRAME_DIMS;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// SMPL frames kept for the reader: about 2 s at 30 fps, more than the output queue
@@ -85,6 +85,8 @@ pub struct ShowView {
     sample: Arc<Mutex<LoopSample>>,
     ring: Arc<Mutex<FrameRing>>,
     counts: Arc<Counts>,
+    /// The balance margin of the latest frame fed (f32 bits, metres; NaN: none).
+    balance_margin: Arc<AtomicU32>,
 }
 
 impl std::fmt::Debug for ShowView {
@@ -112,6 +114,7 @@ impl ShowView {
                 frames: Box::new([[0.0; FRAME_DIMS]; RING_FRAMES]),
                 count: 0,
             })),
+            balance_margin: Arc::new(AtomicU32::new(f32::NAN.to_bits())),
             counts: Arc::new(Counts::default()),
         }
     }
@@ -177,6 +180,21 @@ impl ShowView {
         }
     }
 
+    /// The show's side: the balance margin of the frame it just fed (metres; `None`
+    /// where no balance stage acts). One atomic store.
+    pub fn publish_balance_margin(&self, margin_m: Option<f32>) {
+        let bits = margin_m
+            .filter(|m| m.is_finite())
+            .unwrap_or(f32::NAN)
+            .to_bits();
+        self.balance_margin.store(bits, Ordering::Relaxed);
+    }
+
+    /// The balance margin last published (metres), if any.
+    pub fn balance_margin_m(&self) -> Option<f32> {
+        Some(f32::from_bits(self.balance_margin.load(Ordering::Relaxed))).filter(|m| m.is_finite())
+    }
+
     /// The output loop's side: one tick. Allocation-free; skipped (counted) if the
     /// reader holds the lock.
     #[allow(clippy::too_many_arguments)]
@@ -217,6 +235,19 @@ impl ShowView {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_balance_margin_is_the_last_one_published_and_none_without_balance() {
+        let v = ShowView::new();
+        assert_eq!(v.balance_margin_m(), None);
+        v.publish_balance_margin(Some(0.021));
+        assert_eq!(v.balance_margin_m(), Some(0.021));
+        v.publish_balance_margin(Some(f32::NAN));
+        assert_eq!(v.balance_margin_m(), None);
+        v.publish_balance_margin(Some(-0.004));
+        v.publish_balance_margin(None);
+        assert_eq!(v.balance_margin_m(), None);
+    }
 
     #[test]
     fn the_frame_at_the_playhead_is_the_newest_not_after_it() {

@@ -234,6 +234,8 @@ pub fn run(
                     safety_frames.push(*feeder.last_safety());
                     if let Some(v) = &view {
                         v.publish_frame(t.t_s, &f);
+                        let b = &feeder.last_safety().balance;
+                        v.publish_balance_margin(b.active.then_some(b.margin_m));
                     }
                     if keep_every > 0 && worker.frames_taken() % keep_every == 1 % keep_every {
                         kept.motion.extend_from_slice(&f[..FRAME_DIMS]);
