@@ -93,7 +93,7 @@ pub struct BalanceConfig {
     /// Required distance of the COM and the ZMP inside the support polygon's edge (m).
     /// Default 2 cm, twice the floor: the plan assumes servos that follow it
     /// exactly, and real ones sag and lag (under `--bus physics` humanoid20 fell once in
-    /// four 60-s shows at 1 cm, in none at 2 cm; see the 2026-12-17 balance record).
+    /// four 60-s shows at 1 cm, in none at 2 cm; see docs/decisions/2026-12-17-standing-under-physics.md).
     pub margin_m: f32,
     /// A stepping sole whose centre comes this close to the floor starts to carry weight (m).
     pub support_enter_m: f32,
@@ -108,7 +108,7 @@ pub struct BalanceConfig {
     /// [`crate::body::POSITION_P_GAIN`]) will have under the pose's static load, so the
     /// legs end where the plan put them. Without it humanoid20's knees sit 2–3° deeper
     /// than planned in a crouch, its centre of mass ~1 cm behind, and it tipped over
-    /// backwards in 11 of 20 real songs under `--bus physics`.
+    /// backwards in 10 of 24 real songs under `--bus physics`.
     pub sag_compensation: bool,
 }
 
