@@ -18,7 +18,10 @@
 //!    soles that stay; until then it is held on the floor. Lifted feet keep the dance's
 //!    angles.
 //! 3. **Leg task.** Each support foot gets a target pose: flat (its yaw kept), its sole
-//!    on the floor, its horizontal position the dance's. A damped least-squares
+//!    on the floor, its horizontal position the dance's — except that two feet down keep
+//!    the stance they stand in (the rest pose's, or the one the last step landed in):
+//!    friction forbids them sliding apart, so only their midpoint and mean yaw follow
+//!    the dance (the trunk moving over them). A damped least-squares
 //!    inverse kinematics on the leg's own joints (hip, knee, ankle; 6-D foot pose) reaches
 //!    it within the joint limits. A flat foot already on the floor is left where it is.
 //! 4. **COM, ZMP, capture point.** The COM comes from the body model
@@ -35,7 +38,10 @@
 //!    When the full margin is infeasible (the dance has to be pulled back), the ZMP may
 //!    come nearer the edge first; then the largest common margin is taken. The trunk
 //!    shift is at most [`MAX_SHIFT_M`].
-//! 5. **Safe stand.** When the soles cannot be made flat (joint limits), the COM ends
+//! 5. **Pre-load.** The support legs' joints are commanded past the plan by the sag
+//!    their position loops will have under the pose's static load (see
+//!    [`BalanceConfig::sag_compensation`]), so the legs end where the plan put them.
+//! 6. **Safe stand.** When the soles cannot be made flat (joint limits), the COM ends
 //!    outside the polygon, or the ZMP more than [`BalanceConfig::zmp_give_up_m`] outside
 //!    it, the report says [`BalanceReport::safe_stand`]: the caller must take the rig to
 //!    its stand pose.
@@ -93,7 +99,8 @@ pub struct BalanceConfig {
     /// Required distance of the COM and the ZMP inside the support polygon's edge (m).
     /// Default 2 cm, twice the floor: the plan assumes servos that follow it
     /// exactly, and real ones sag and lag (under `--bus physics` humanoid20 fell once in
-    /// four 60-s shows at 1 cm, in none at 2 cm; see docs/decisions/2026-12-17-standing-under-physics.md).
+    /// four 60-s shows at 1 cm, in none at 2 cm; see the decision record
+    /// `2026-12-17-standing-under-physics.md`).
     pub margin_m: f32,
     /// A stepping sole whose centre comes this close to the floor starts to carry weight (m).
     pub support_enter_m: f32,
