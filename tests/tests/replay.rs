@@ -44,7 +44,7 @@ fn summary(dir: &Path) -> serde_json::Value {
         .expect("summary JSON")
 }
 
-/// Every command inside the rig's limits; every servo moved; soft start from rest and
+/// Every command inside the rig's limits; most servos moved; soft start from rest and
 /// soft stop back to rest.
 fn check_safe_dance(tel: &Telemetry, rig: &Rig) {
     let n = tel.servos();
@@ -72,7 +72,9 @@ fn check_safe_dance(tel: &Telemetry, rig: &Rig) {
             hi - lo > 2.0
         })
         .count();
-    assert!(moving >= n * 3 / 4, "only {moving} of {n} servos moved");
+    // Two thirds at least: on a standing rig the planted feet pin both legs' hip yaw,
+    // hip roll and ankle roll (6 of humanoid20's 20) to the trunk's sway.
+    assert!(moving >= n * 2 / 3, "only {moving} of {n} servos moved");
     // Soft start: the first command is the present (rest) pose, and the first 0.1 s
     // moves slowly (at most the soft speed, 30 % of max).
     for (i, s) in rig.servos.iter().enumerate() {
