@@ -11,7 +11,7 @@ use super::guard::Guard;
 use super::report::{EndReason, FaultKind, FaultRecord, RunReport, ServoSummary, TickTiming};
 use super::rig_view::{FaultAction, OutputRig};
 use super::telemetry::{Row, TelemetrySink};
-use super::transition::{Goal, Transition};
+use super::transition::{Goal, Pace, Transition};
 use super::{LoopPhase, OutputConfig, OutputError, Shared};
 use crate::bus::sim::MAX_PLANT_COLUMNS;
 use crate::bus::{BusError, ServoBus};
@@ -714,15 +714,12 @@ impl Engine {
                         Goal::Target => &self.raw,
                         Goal::Rest => &self.rig.rest_deg,
                     };
-                    self.transition.begin(
-                        goal,
-                        &self.cmd,
-                        to,
-                        &self.rig.limits,
-                        f,
-                        self.rig.soft_move_min_s,
-                        now,
-                    );
+                    let pace = Pace {
+                        limits: &self.rig.limits,
+                        vel_frac: f,
+                        min_s: self.rig.soft_move_min_s,
+                    };
+                    self.transition.begin(goal, &self.cmd, to, pace, now);
                 }
                 Some(self.transition.weight(now))
             }

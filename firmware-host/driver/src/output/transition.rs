@@ -22,6 +22,15 @@ pub(crate) enum Goal {
     Rest,
 }
 
+/// How fast a soft move may go: the servos' bounds, the fraction of them a soft move
+/// uses, and its shortest duration (s).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Pace<'a> {
+    pub limits: &'a [ServoLimits],
+    pub vel_frac: f32,
+    pub min_s: f64,
+}
+
 /// One soft move in progress. Allocation-free after [`Transition::new`].
 #[derive(Debug, Clone)]
 pub(crate) struct Transition {
@@ -53,21 +62,12 @@ impl Transition {
     }
 
     /// Starts a move from `from` (this tick's commands) towards `to` at time `now_s`.
-    /// Its duration: the slowest servo's at `vel_frac` of its speed and acceleration
-    /// bounds, and at least `min_s`. Non-finite entries of `to` do not count.
-    pub fn begin(
-        &mut self,
-        goal: Goal,
-        from: &[f32],
-        to: &[f32],
-        limits: &[ServoLimits],
-        vel_frac: f32,
-        min_s: f64,
-        now_s: f64,
-    ) {
-        let frac = f64::from(vel_frac.clamp(0.01, 1.0));
-        let mut duration = min_s.max(0.0);
-        for ((f, t), l) in from.iter().zip(to).zip(limits) {
+    /// Its duration: the slowest servo's at `pace.vel_frac` of its speed and acceleration
+    /// bounds, and at least `pace.min_s`. Non-finite entries of `to` do not count.
+    pub fn begin(&mut self, goal: Goal, from: &[f32], to: &[f32], pace: Pace<'_>, now_s: f64) {
+        let frac = f64::from(pace.vel_frac.clamp(0.01, 1.0));
+        let mut duration = pace.min_s.max(0.0);
+        for ((f, t), l) in from.iter().zip(to).zip(pace.limits) {
             let d = f64::from((t - f).abs());
             if !d.is_finite() {
                 continue;
@@ -116,13 +116,22 @@ mod tests {
         }
     }
 
+    /// At 30 % of the bounds, as the output loop's soft moves.
+    fn pace(limits: &[ServoLimits], min_s: f64) -> Pace<'_> {
+        Pace {
+            limits,
+            vel_frac: 0.3,
+            min_s,
+        }
+    }
+
     #[test]
     fn every_servo_arrives_together_and_linear_relations_hold_on_the_way() {
         // Three leg pitches of a flat sole (hip − knee + ankle = 0 at both ends).
         let from = [0.0f32, 0.0, 0.0];
         let to = [15.0f32, 24.0, 9.0];
         let mut t = Transition::new(3);
-        t.begin(Goal::Target, &from, &to, &[lim(); 3], 0.3, 1.5, 10.0);
+        t.begin(Goal::Target, &from, &to, pace(&[lim(); 3], 1.5), 10.0);
         assert_eq!(t.goal(), Some(Goal::Target));
         let mut prev = 0.0;
         for k in 0..=40 {
@@ -147,9 +156,7 @@ mod tests {
             Goal::Rest,
             &[0.0, 0.0],
             &[90.0, 1.0],
-            &[lim(); 2],
-            0.3,
-            0.0,
+            pace(&[lim(); 2], 0.0),
             0.0,
         );
         assert!(t.weight(1.49) < 1.0 && t.weight(1.5) == 1.0);
@@ -158,9 +165,7 @@ mod tests {
             Goal::Rest,
             &[0.0, 0.0],
             &[f32::NAN, 1.0],
-            &[lim(); 2],
-            0.3,
-            0.0,
+            pace(&[lim(); 2], 0.0),
             0.0,
         );
         assert!(t.target(0, f32::NAN, 0.5).is_nan());
