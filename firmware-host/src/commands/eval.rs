@@ -187,14 +187,15 @@ fn run_beats(a: BeatsArgs) -> Result<()> {
     }
     let width = files.iter().map(|f| f.name.len()).max().unwrap_or(4).max(7);
     println!(
-        "{:<width$} {:>6} {:>6} {:>6} {:>5} {:>5} {:>8} {:>8}",
-        "file", "F", "CMLt", "AMLt", "Acc1", "Acc2", "BPM", "ref BPM"
+        "{:<width$} {:>6} {:>6} {:>6} {:>5} {:>5} {:>8} {:>8} {:>7}",
+        "file", "F", "CMLt", "AMLt", "Acc1", "Acc2", "BPM", "ref BPM", "settle"
     );
+    let settle = |b: Option<f64>| b.map_or_else(|| "never".to_string(), |b| format!("{b:.1}"));
     let yes = |b: bool| if b { "yes" } else { "no" };
     for f in &files {
         let s = &f.scores;
         println!(
-            "{:<width$} {:>6.3} {:>6.3} {:>6.3} {:>5} {:>5} {:>8.1} {:>8.1}",
+            "{:<width$} {:>6.3} {:>6.3} {:>6.3} {:>5} {:>5} {:>8.1} {:>8.1} {:>7}",
             f.name,
             s.f_measure,
             s.cmlt,
@@ -202,13 +203,23 @@ fn run_beats(a: BeatsArgs) -> Result<()> {
             yes(s.acc1),
             yes(s.acc2),
             s.tempo_bpm,
-            s.reference_tempo_bpm
+            s.reference_tempo_bpm,
+            settle(s.settle_beats)
         );
     }
     if let Some(m) = overall {
         println!(
-            "{:<width$} {:>6.3} {:>6.3} {:>6.3} {:>5.2} {:>5.2}   ({} files)",
-            "mean", m.f_measure, m.cmlt, m.amlt, m.acc1, m.acc2, m.files
+            "{:<width$} {:>6.3} {:>6.3} {:>6.3} {:>5.2} {:>5.2}   ({} files; tempo settled in {} \
+             of them, median {} annotated beats in)",
+            "mean",
+            m.f_measure,
+            m.cmlt,
+            m.amlt,
+            m.acc1,
+            m.acc2,
+            m.files,
+            m.settled_files,
+            settle(m.settle_beats_median)
         );
     }
     Ok(())

@@ -224,6 +224,26 @@ pub fn mean(files: &[ScoredFile]) -> Option<Means> {
         amlt: sum(&|s| s.amlt),
         acc1: sum(&|s| f64::from(u8::from(s.acc1))),
         acc2: sum(&|s| f64::from(u8::from(s.acc2))),
+        settle_beats_median: median(files.iter().filter_map(|f| f.scores.settle_beats)),
+        settled_files: files
+            .iter()
+            .filter(|f| f.scores.settle_beats.is_some())
+            .count(),
+    })
+}
+
+/// The median of `values` (`None` when there are none).
+fn median(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
     })
 }
 
@@ -242,6 +262,10 @@ pub struct Means {
     pub acc1: f64,
     /// Fraction of files with the tempo right up to 2×, 3×, ½×, ⅓× (Acc2).
     pub acc2: f64,
+    /// Median of the files' settle times, in annotated beats, over the files that settle.
+    pub settle_beats_median: Option<f64>,
+    /// Files whose tempo settled at all.
+    pub settled_files: usize,
 }
 
 #[cfg(test)]

@@ -35,7 +35,15 @@ pub struct BeatScores {
     pub tempo_bpm: f64,
     /// The annotated tempo, by the same rule.
     pub reference_tempo_bpm: f64,
+    /// How many annotated beats after the music's first one the tracker's tempo settled:
+    /// from there on [`SETTLED_BEATS`] estimated inter-beat intervals in a row are
+    /// within 4 % of the annotated local interval (`None`: it never did). Untrimmed: the
+    /// start is what it measures. Not a mir_eval score.
+    pub settle_beats: Option<f64>,
 }
+
+/// Consecutive estimated intervals within the tempo tolerance that count as settled.
+pub const SETTLED_BEATS: usize = 8;
 
 /// Beats at or after [`MIN_BEAT_TIME_S`].
 pub fn trim(beats: &[f64]) -> Vec<f64> {
@@ -67,7 +75,51 @@ pub fn score(reference: &[f64], estimated: &[f64]) -> BeatScores {
         acc2,
         tempo_bpm,
         reference_tempo_bpm,
+        settle_beats: settle_beats(reference, estimated),
     }
+}
+
+/// See [`BeatScores::settle_beats`]: annotated beats from the first one until the start
+/// of the first run of [`SETTLED_BEATS`] estimated intervals, each within
+/// [`TEMPO_TOLERANCE`] of the annotated interval around it (fractional: beats counted at
+/// the local annotated interval).
+pub fn settle_beats(reference: &[f64], estimated: &[f64]) -> Option<f64> {
+    if reference.len() < 2 || estimated.len() < SETTLED_BEATS + 1 {
+        return None;
+    }
+    // The annotated interval around time t: that of the reference beats bracketing it
+    // (the first or last interval outside them).
+    let ref_ibi = |t: f64| {
+        let k = reference
+            .partition_point(|&r| r <= t)
+            .clamp(1, reference.len() - 1);
+        reference[k] - reference[k - 1]
+    };
+    let ok: Vec<bool> = estimated
+        .windows(2)
+        .map(|w| {
+            let d = w[1] - w[0];
+            let r = ref_ibi(0.5 * (w[0] + w[1]));
+            r > 0.0 && (d / r - 1.0).abs() <= TEMPO_TOLERANCE
+        })
+        .collect();
+    let first = ok
+        .windows(SETTLED_BEATS)
+        .position(|w| w.iter().all(|&x| x))?;
+    let settled_s = estimated[first];
+    let r0 = reference[0];
+    if settled_s <= r0 {
+        return Some(0.0);
+    }
+    // Whole annotated beats passed, plus the fraction of the current interval.
+    let k = reference.partition_point(|&r| r <= settled_s);
+    let whole = (k - 1) as f64;
+    let frac = if k < reference.len() {
+        (settled_s - reference[k - 1]) / (reference[k] - reference[k - 1])
+    } else {
+        (settled_s - reference[k - 1]) / ref_ibi(settled_s)
+    };
+    Some(whole + frac)
 }
 
 /// 60 / the median inter-beat interval (0 with fewer than two beats).
@@ -200,6 +252,25 @@ mod tests {
 
     // Expected values: mir_eval 0.8.2's `mir_eval.beat.evaluate` on the same beats, run
     // outside the project (its default 5 s trim).
+    #[test]
+    fn the_tempo_settles_where_eight_intervals_in_a_row_match_the_annotation() {
+        // 120 BPM from 1.0 s; the tracker is at 100 BPM for its first 5 beats, then right.
+        let reference: Vec<f64> = (0..40).map(|k| 1.0 + 0.5 * f64::from(k)).collect();
+        let mut est: Vec<f64> = (0..5).map(|k| 1.2 + 0.6 * f64::from(k)).collect();
+        let start = *est.last().unwrap();
+        est.extend((1..30).map(|k| start + 0.5 * f64::from(k)));
+        let s = settle_beats(&reference, &est).unwrap();
+        // Settled from the last wrong beat at 3.6 s: 5.2 annotated beats after 1.0 s.
+        assert!((s - 5.2).abs() < 1e-9, "{s}");
+        // Right from the start: 0.
+        assert_eq!(settle_beats(&reference, &reference), Some(0.0));
+        // At double tempo all along: never (this is the annotated level's tempo).
+        let double: Vec<f64> = (0..80).map(|k| 1.0 + 0.25 * f64::from(k)).collect();
+        assert_eq!(settle_beats(&reference, &double), None);
+        // Too few beats: never.
+        assert_eq!(settle_beats(&reference, &reference[..5]), None);
+    }
+
     #[test]
     fn scores_match_mir_eval_on_reference_cases() {
         let r = grid();
