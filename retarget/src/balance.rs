@@ -364,12 +364,7 @@ impl Balance {
             input: vec![0.0; n],
         };
         if me.legs.len() == 2 {
-            let rest: Vec<f32> = rig
-                .rest_pose_deg()
-                .iter()
-                .zip(&rig.servos)
-                .map(|(d, s)| s.clamp_deg(*d))
-                .collect();
+            let rest = rig.rest_pose_in_limits_deg();
             me.fk(&rest);
             let (a, b) = (me.legs[0].sole.link, me.legs[1].sole.link);
             me.rest_stance = Some(Stance::of(

@@ -503,6 +503,16 @@ impl Rig {
         }
     }
 
+    /// The rest pose with every angle inside its servo's limits: the pose a rig can
+    /// actually be commanded to and stand in at the start.
+    pub fn rest_pose_in_limits_deg(&self) -> Vec<f32> {
+        self.rest_pose_deg()
+            .iter()
+            .zip(&self.servos)
+            .map(|(d, s)| s.clamp_deg(*d))
+            .collect()
+    }
+
     /// A named pose.
     pub fn pose_deg(&self, name: &str) -> Option<&[f32]> {
         self.poses.get(name).map(Vec::as_slice)

@@ -219,12 +219,7 @@ impl PhysicsRig {
                     })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let rest: Vec<f32> = rig
-            .rest_pose_deg()
-            .iter()
-            .zip(&rig.servos)
-            .map(|(d, s)| s.clamp_deg(*d))
-            .collect();
+        let rest = rig.rest_pose_in_limits_deg();
         let built =
             world::build(rig, &body, &rest, &opts).map_err(|message| PhysicsError::Engine {
                 rig: rig.name.clone(),
