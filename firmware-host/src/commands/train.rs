@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use corpus::dataset::{Dataset, DatasetOptions, Split as DataSplit};
 use indicatif::{ProgressBar, ProgressStyle};
-use nets::tokenizer::{QuantizerKind, TokenizerConfig};
+use nets::tokenizer::{QuantizerKind, RootCoding, TokenizerConfig};
 use retarget::motion::Motion;
 use training::tokenizer::{train_tokenizer, TrainOptions};
 
@@ -36,6 +36,15 @@ pub enum Quantizer {
     Vq,
 }
 
+/// How the tokenizer codes the root.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum Root {
+    /// Absolute position and orientation (the shipped tokenizer).
+    Absolute,
+    /// Velocities in the dancer's heading frame: codes independent of place and heading.
+    Velocity,
+}
+
 /// Options of `train tokenizer`.
 #[derive(clap::Args, Debug)]
 pub struct TokenizerArgs {
@@ -56,6 +65,10 @@ pub struct TokenizerArgs {
     /// Override the config's quantizer.
     #[arg(long, value_enum)]
     pub quantizer: Option<Quantizer>,
+    /// Override the config's root coding (`velocity`: codes independent of where the
+    /// dancer stands and faces).
+    #[arg(long, value_enum)]
+    pub root: Option<Root>,
     /// Override the config's epochs.
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -86,6 +99,12 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
         cfg.quantizer = match q {
             Quantizer::Fsq => QuantizerKind::Fsq,
             Quantizer::Vq => QuantizerKind::Vq,
+        };
+    }
+    if let Some(r) = a.root {
+        cfg.root = match r {
+            Root::Absolute => RootCoding::Absolute,
+            Root::Velocity => RootCoding::Velocity,
         };
     }
     if let Some(e) = a.epochs {
@@ -161,6 +180,10 @@ pub struct GeneratorArgs {
     /// Continue from OUT/checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Override the config's root coding (`velocity`: codes independent of where the
+    /// dancer stands and faces).
+    #[arg(long, value_enum)]
+    pub root: Option<Root>,
     /// Override the config's epochs.
     #[arg(long)]
     pub epochs: Option<usize>,

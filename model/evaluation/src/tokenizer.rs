@@ -1,7 +1,9 @@
 //! Reconstruction metrics of a tokenizer (paper Table "dance reconstruction").
 //!
 //! Each clip is encoded and decoded whole (any length; the last token's frames are padded
-//! and trimmed) and compared frame by frame:
+//! and trimmed; `Tokenizer::reconstruct_with_codes`: a velocity-coded root is integrated
+//! from the clip's placement at the start of each tokenizer window) and compared frame by
+//! frame:
 //!
 //! - `smpl_mse`, `smpl_mae`: over the 147 raw frame values (root metres + 6D);
 //! - `joints_mse`, `joints_mae`: over the 24 × 3 FK joint coordinates (metres), the

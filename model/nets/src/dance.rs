@@ -40,8 +40,8 @@ use crate::generator::{
     GENERATOR_CONFIG_FILE, GENERATOR_GGUF_FILE, GENERATOR_WEIGHTS_FILE,
 };
 use crate::tokenizer::{
-    PoseNorm, Tokenizer, TokenizerConfig, TokenizerError, TokenizerModel, CONFIG_FILE,
-    FRAMES_PER_TOKEN, NORM_FILE, WEIGHTS_FILE,
+    clean_rotations, PoseNorm, RootCoding, RootIntegrator, Tokenizer, TokenizerConfig,
+    TokenizerError, TokenizerModel, CONFIG_FILE, FRAMES_PER_TOKEN, NORM_FILE, WEIGHTS_FILE,
 };
 
 /// Errors of loading or running a [`DanceModel`]; each names the file or input at fault.
@@ -307,7 +307,12 @@ impl DanceModel {
         seed: u64,
     ) -> Result<()> {
         let (_, tvars, gvars) = Self::random_with_vars(tokenizer_cfg, generator_cfg, seed)?;
-        Tokenizer::save_parts(dir, tokenizer_cfg, &PoseNorm::identity(), &tvars)?;
+        Tokenizer::save_parts(
+            dir,
+            tokenizer_cfg,
+            &PoseNorm::identity_for(tokenizer_cfg.root),
+            &tvars,
+        )?;
         let cpath = dir.join(GENERATOR_CONFIG_FILE);
         std::fs::write(&cpath, generator_cfg.to_toml_string()).map_err(|source| {
             DanceError::Io {
@@ -333,8 +338,13 @@ impl DanceModel {
         let device = Device::Cpu;
         let origin = Path::new("<random model>");
         let tvars = VarMap::new();
-        let tmodel =
-            TokenizerModel::init(tokenizer_cfg, &PoseNorm::identity(), &tvars, seed, &device)?;
+        let tmodel = TokenizerModel::init(
+            tokenizer_cfg,
+            &PoseNorm::identity_for(tokenizer_cfg.root),
+            &tvars,
+            seed,
+            &device,
+        )?;
         let gvars = VarMap::new();
         let vb = crate::nn::seeded_var_builder(&gvars, seed ^ 0x5eed, &device);
         let generator =
@@ -458,6 +468,7 @@ impl DanceModel {
             lower: Vec::new(),
             offset: 0,
             emitted: 0,
+            root: RootIntegrator::default(),
         })
     }
 }
@@ -496,6 +507,8 @@ pub struct DanceStream<'m> {
     offset: usize,
     /// Tokens whose frames have been emitted.
     emitted: usize,
+    /// Where the last emitted frame stood (velocity-coded roots are integrated here).
+    root: RootIntegrator,
 }
 
 impl DanceStream<'_> {
@@ -565,13 +578,21 @@ impl DanceStream<'_> {
         let first = self.emitted.saturating_sub(ctx).max(self.offset);
         let last = (upto + ctx).min(self.tokens());
         let (a, b) = (first - self.offset, last - self.offset);
-        let motion = self
-            .model
-            .tokenizer
-            .decode(&self.upper[a..b], &self.lower[a..b])?;
-        let skip = (self.emitted - first) * FRAMES_PER_TOKEN * FRAME_DIMS;
-        let take = (upto - self.emitted) * FRAMES_PER_TOKEN * FRAME_DIMS;
-        let out = motion.data()[skip..skip + take].to_vec();
+        let tokenizer = &self.model.tokenizer;
+        let coded = tokenizer.decode_coded(&self.upper[a..b], &self.lower[a..b])?;
+        let dims = tokenizer.config().root.dims();
+        let skip = (self.emitted - first) * FRAMES_PER_TOKEN * dims;
+        let take = (upto - self.emitted) * FRAMES_PER_TOKEN * dims;
+        let coded = &coded[skip..skip + take];
+        let mut out = match tokenizer.config().root {
+            RootCoding::Absolute => coded.to_vec(),
+            RootCoding::Velocity => {
+                let mut out = Vec::with_capacity(coded.len() / dims * FRAME_DIMS);
+                self.root.integrate_into(coded, &mut out);
+                out
+            }
+        };
+        clean_rotations(&mut out);
         self.emitted = upto;
         // Drop tokens no future window reaches.
         let keep_from = self.emitted.saturating_sub(ctx);
@@ -711,7 +732,17 @@ mod tests {
 
     #[test]
     fn stream_matches_generate_with_fixed_latency() {
-        let (t, g) = tiny_configs();
+        stream_matches_generate(RootCoding::Absolute);
+    }
+
+    #[test]
+    fn a_velocity_coded_stream_integrates_the_root_exactly_as_generate() {
+        stream_matches_generate(RootCoding::Velocity);
+    }
+
+    fn stream_matches_generate(root: RootCoding) {
+        let (mut t, g) = tiny_configs();
+        t.root = root;
         let m = DanceModel::random(&t, &g, 2).unwrap();
         let n_tok = 20; // beyond the generator's window (6) and the stream's token buffer
         let f = features(n_tok * 8, 35);

@@ -11,7 +11,8 @@
 //! - [`dance`]: [`dance::DanceModel`] = tokenizer + generator, offline and streaming.
 //! - [`quantize`]: q8_0 / q4k GGUF writing and reading; which weights a layer gets is
 //!   decided by the [`quantize::Weights`] builder it is given, never by hidden state.
-//! - [`augment`]: random turns of training windows.
+//! - [`augment`]: random turns of training windows; [`root`]: how the tokenizer codes
+//!   where the dancer is (absolute, or invariant velocities integrated on decode).
 //!
 //! It never prints and never exits: failures are typed errors.
 
@@ -24,6 +25,7 @@ pub mod generator;
 pub mod mamba;
 pub mod nn;
 pub mod quantize;
+pub mod root;
 pub mod scan;
 pub mod tokenizer;
 pub mod vq;

@@ -33,6 +33,8 @@ use serde::{Deserialize, Serialize};
 use crate::fk_tensor::FkTensor;
 use crate::fsq::Fsq;
 use crate::nn::{activation, l1_loss, time_diff, upsample_nearest, Conv1d, Mlp};
+use crate::root::{integrate_tensor, place_joints, TURN_RATE_DIM};
+pub use crate::root::{Placement, RootCoding, RootIntegrator};
 use crate::vq::VectorQuantizer;
 
 /// Frames per token: the encoder downsamples ×8.
@@ -128,6 +130,10 @@ pub struct TokenizerConfig {
     /// VQ commitment-loss weight β.
     #[serde(default = "default_commitment")]
     pub vq_commitment: f64,
+    /// How the root is coded: `absolute` (the first tokenizers) or `velocity` (codes
+    /// independent of where the dancer stands and faces; [`crate::root`]).
+    #[serde(default)]
+    pub root: RootCoding,
     /// Training hyper-parameters.
     #[serde(default)]
     pub train: TokenizerTrainConfig,
@@ -313,7 +319,8 @@ impl TokenizerConfig {
     }
 }
 
-/// Per-dimension mean and standard deviation of the 147-dim frames (`norm.json`).
+/// Per-dimension mean and standard deviation of the coded frames (`norm.json`): 147
+/// values for [`RootCoding::Absolute`], 148 for [`RootCoding::Velocity`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseNorm {
     /// Mean per dimension.
@@ -326,21 +333,35 @@ pub struct PoseNorm {
 const STD_FLOOR: f32 = 1e-2;
 
 impl PoseNorm {
-    /// The identity normalisation (mean 0, std 1).
+    /// The identity normalisation (mean 0, std 1) of [`RootCoding::Absolute`] frames.
     pub fn identity() -> Self {
+        Self::identity_for(RootCoding::Absolute)
+    }
+
+    /// The identity normalisation of `coding`'s frames.
+    pub fn identity_for(coding: RootCoding) -> Self {
         Self {
-            mean: vec![0.0; FRAME_DIMS],
-            std: vec![1.0; FRAME_DIMS],
+            mean: vec![0.0; coding.dims()],
+            std: vec![1.0; coding.dims()],
         }
     }
 
-    /// Statistics of all frames of `motions`.
+    /// Statistics of all frames of `motions`, coded as [`RootCoding::Absolute`].
     pub fn from_motions<'a>(motions: impl IntoIterator<Item = &'a Motion>) -> Self {
-        let mut sum = vec![0f64; FRAME_DIMS];
-        let mut sq = vec![0f64; FRAME_DIMS];
+        Self::from_coded_motions(RootCoding::Absolute, motions)
+    }
+
+    /// Statistics of all frames of `motions`, coded as `coding` (each clip coded whole).
+    pub fn from_coded_motions<'a>(
+        coding: RootCoding,
+        motions: impl IntoIterator<Item = &'a Motion>,
+    ) -> Self {
+        let dims = coding.dims();
+        let mut sum = vec![0f64; dims];
+        let mut sq = vec![0f64; dims];
         let mut n = 0usize;
         for m in motions {
-            for frame in m.data().chunks_exact(FRAME_DIMS) {
+            for frame in coding.code(m.data()).chunks_exact(dims) {
                 for (i, &v) in frame.iter().enumerate() {
                     sum[i] += v as f64;
                     sq[i] += (v as f64) * (v as f64);
@@ -349,7 +370,7 @@ impl PoseNorm {
             }
         }
         if n == 0 {
-            return Self::identity();
+            return Self::identity_for(coding);
         }
         let mean: Vec<f32> = sum.iter().map(|s| (s / n as f64) as f32).collect();
         let std = sq
@@ -368,11 +389,14 @@ impl PoseNorm {
             path: path.to_path_buf(),
             message,
         };
-        if self.mean.len() != FRAME_DIMS || self.std.len() != FRAME_DIMS {
+        let codings = [RootCoding::Absolute, RootCoding::Velocity];
+        if self.mean.len() != self.std.len() || !codings.iter().any(|c| c.dims() == self.mean.len())
+        {
             return Err(bad(format!(
-                "mean has {} and std {} values, expected {FRAME_DIMS} each",
+                "mean has {} and std {} values, expected {FRAME_DIMS} or {} each",
                 self.mean.len(),
-                self.std.len()
+                self.std.len(),
+                FRAME_DIMS + 1
             )));
         }
         if let Some(i) = self.std.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
@@ -414,7 +438,7 @@ impl PoseNorm {
     }
 }
 
-/// Indices into the 147-dim frame of one branch's dimensions.
+/// Indices into the coded frame of one branch's dimensions.
 fn branch_dims(joints: &[usize], with_root: bool) -> Vec<u32> {
     let mut dims: Vec<u32> = if with_root { vec![0, 1, 2] } else { vec![] };
     for &j in joints {
@@ -428,9 +452,14 @@ pub fn upper_dims() -> Vec<u32> {
     branch_dims(&UPPER_BODY, false)
 }
 
-/// Dimensions of the lower-body branch (root translation + its joints' 6D).
-pub fn lower_dims() -> Vec<u32> {
-    branch_dims(&LOWER_BODY, true)
+/// Dimensions of the lower-body branch (root translation + its joints' 6D, and with
+/// [`RootCoding::Velocity`] the turn rate).
+pub fn lower_dims(coding: RootCoding) -> Vec<u32> {
+    let mut dims = branch_dims(&LOWER_BODY, true);
+    if coding == RootCoding::Velocity {
+        dims.push(TURN_RATE_DIM as u32);
+    }
+    dims
 }
 
 /// The encoder of one branch: 3 × (Conv1d stride 2) + MLP (`conv1..3`, `mlp`).
@@ -615,27 +644,36 @@ pub struct TokenizerModel {
 }
 
 impl TokenizerModel {
-    /// Builds the network; parameters come from (or are created in) `vb`.
+    /// Builds the network; parameters come from (or are created in) `vb`. The norm must
+    /// have one value per coded dimension (`cfg.root`).
     pub fn new(
         cfg: &TokenizerConfig,
         norm: &PoseNorm,
         vb: VarBuilder,
     ) -> std::result::Result<Self, candle_core::Error> {
         let device = vb.device().clone();
+        let dims = cfg.root.dims();
+        if norm.mean.len() != dims || norm.std.len() != dims {
+            candle_core::bail!(
+                "the normalisation has {} values, the {:?} root coding needs {dims}",
+                norm.mean.len(),
+                cfg.root
+            );
+        }
         let up = upper_dims();
-        let lo = lower_dims();
-        let mut unpermute = vec![0u32; FRAME_DIMS];
+        let lo = lower_dims(cfg.root);
+        let mut unpermute = vec![0u32; dims];
         for (pos, &d) in up.iter().chain(lo.iter()).enumerate() {
             unpermute[d as usize] = pos as u32;
         }
         Ok(Self {
             cfg: cfg.clone(),
             norm: norm.clone(),
-            mean: Tensor::from_vec(norm.mean.clone(), FRAME_DIMS, &device)?,
-            std: Tensor::from_vec(norm.std.clone(), FRAME_DIMS, &device)?,
+            mean: Tensor::from_vec(norm.mean.clone(), dims, &device)?,
+            std: Tensor::from_vec(norm.std.clone(), dims, &device)?,
             upper: Branch::new(up, cfg, vb.pp("upper"))?,
             lower: Branch::new(lo, cfg, vb.pp("lower"))?,
-            unpermute: Tensor::from_vec(unpermute, FRAME_DIMS, &device)?,
+            unpermute: Tensor::from_vec(unpermute, dims, &device)?,
             fk: FkTensor::new(&Skeleton::smpl_neutral(), &device)?,
             device,
         })
@@ -681,9 +719,40 @@ impl TokenizerModel {
         self.denormalise(&joined.index_select(&self.unpermute, D::Minus1)?)
     }
 
-    /// Encodes, quantizes and decodes frames `[b, t, 147]` (raw units, `t` a multiple of 8).
-    pub fn reconstruct(&self, frames: &Tensor) -> candle_core::Result<Reconstruction> {
-        let x = self.normalise(frames)?;
+    /// Standard frames `[b, t, 147]` as this model's coded frames `[b, t, dims]` (each
+    /// sequence coded on its own).
+    pub fn code(&self, frames: &Tensor) -> candle_core::Result<Tensor> {
+        match self.cfg.root {
+            RootCoding::Absolute => Ok(frames.clone()),
+            RootCoding::Velocity => {
+                let (b, t, _) = frames.dims3()?;
+                let data: Vec<f32> = frames.flatten_all()?.to_vec1()?;
+                let coded = crate::root::to_velocity(&data);
+                Tensor::from_vec(coded, (b, t, RootCoding::Velocity.dims()), frames.device())
+            }
+        }
+    }
+
+    /// Coded frames `[b, t, dims]` as standard frames `[b, t, 147]`; velocity-coded
+    /// sequences are integrated from the canonical placement (origin, facing +Z).
+    pub fn uncode(&self, coded: &Tensor) -> candle_core::Result<Tensor> {
+        match self.cfg.root {
+            RootCoding::Absolute => Ok(coded.clone()),
+            RootCoding::Velocity => {
+                let (b, t, d) = coded.dims3()?;
+                let data: Vec<f32> = coded.flatten_all()?.to_vec1()?;
+                let mut out = Vec::with_capacity(b * t * FRAME_DIMS);
+                for seq in data.chunks_exact(t * d) {
+                    RootIntegrator::default().integrate_into(seq, &mut out);
+                }
+                Tensor::from_vec(out, (b, t, FRAME_DIMS), coded.device())
+            }
+        }
+    }
+
+    /// Latents of coded frames: (upper, lower), each `[b, t/8, latent]`.
+    fn encode_coded(&self, coded: &Tensor) -> candle_core::Result<(Tensor, Tensor)> {
+        let x = self.normalise(coded)?;
         let zu = self
             .upper
             .encoder
@@ -692,6 +761,13 @@ impl TokenizerModel {
             .lower
             .encoder
             .forward(&x.index_select(&self.lower.dims, 2)?)?;
+        Ok((zu, zl))
+    }
+
+    /// Encodes, quantizes and decodes coded frames `[b, t, dims]`: the coded output and
+    /// the token indices.
+    fn reconstruct_coded(&self, coded: &Tensor) -> candle_core::Result<Reconstruction> {
+        let (zu, zl) = self.encode_coded(coded)?;
         let qu = self.upper.quantize(&zu)?;
         let ql = self.lower.quantize(&zl)?;
         let out = self.merge(
@@ -710,25 +786,30 @@ impl TokenizerModel {
         })
     }
 
+    /// Encodes, quantizes and decodes frames `[b, t, 147]` (raw units, `t` a multiple of
+    /// 8). With [`RootCoding::Velocity`] the output starts at the canonical placement.
+    pub fn reconstruct(&self, frames: &Tensor) -> candle_core::Result<Reconstruction> {
+        let mut rec = self.reconstruct_coded(&self.code(frames)?)?;
+        rec.frames = self.uncode(&rec.frames)?;
+        Ok(rec)
+    }
+
     /// Code indices of frames `[b, t, 147]`: (upper, lower), each row-major `[b, t/8]`.
     pub fn encode_indices(&self, frames: &Tensor) -> candle_core::Result<(Vec<u16>, Vec<u16>)> {
-        let x = self.normalise(frames)?;
-        let zu = self
-            .upper
-            .encoder
-            .forward(&x.index_select(&self.upper.dims, 2)?)?;
-        let zl = self
-            .lower
-            .encoder
-            .forward(&x.index_select(&self.lower.dims, 2)?)?;
+        let (zu, zl) = self.encode_coded(&self.code(frames)?)?;
         Ok((
             self.upper.quantize(&zu)?.indices,
             self.lower.quantize(&zl)?.indices,
         ))
     }
 
-    /// Frames `[1, 8n, 147]` (raw units) decoded from `n` upper and lower code indices.
-    pub fn decode_indices(&self, upper: &[u16], lower: &[u16]) -> candle_core::Result<Tensor> {
+    /// Coded frames `[1, 8n, dims]` (raw units) decoded from `n` upper and lower code
+    /// indices.
+    pub fn decode_coded_indices(
+        &self,
+        upper: &[u16],
+        lower: &[u16],
+    ) -> candle_core::Result<Tensor> {
         let cu = self.upper.lookup(upper, &self.device)?.unsqueeze(0)?;
         let cl = self.lower.lookup(lower, &self.device)?.unsqueeze(0)?;
         self.merge(
@@ -737,18 +818,34 @@ impl TokenizerModel {
         )
     }
 
+    /// Frames `[1, 8n, 147]` (raw units) decoded from `n` upper and lower code indices
+    /// (velocity-coded roots integrated from the canonical placement).
+    pub fn decode_indices(&self, upper: &[u16], lower: &[u16]) -> candle_core::Result<Tensor> {
+        self.uncode(&self.decode_coded_indices(upper, lower)?)
+    }
+
     /// The paper's reconstruction loss of frames `[b, t, 147]` (raw units).
+    ///
+    /// With [`RootCoding::Velocity`] the pose term is taken on the coded frames and the
+    /// joint terms on world positions integrated over the window from its first frame
+    /// (both sides in the window's canonical placement), so a velocity error that would
+    /// make the decoded dancer drift is paid for where it accumulates.
     pub fn loss(&self, frames: &Tensor) -> candle_core::Result<LossParts> {
-        let rec = self.reconstruct(frames)?;
-        let t = &self.cfg.train;
+        let coded = self.code(frames)?;
+        let rec = self.reconstruct_coded(&coded)?;
         let pred = &rec.frames;
-        let pj = self.fk.positions(pred)?;
-        // The targets need no gradient: retarget's scalar FK is far cheaper than the
-        // tensor graph for them.
-        let gj = target_joints(frames)?;
-        let pose = l1_loss(pred, frames)?;
+        let (pj, gj) = match self.cfg.root {
+            RootCoding::Absolute => (self.fk.positions(pred)?, target_joints(frames)?),
+            RootCoding::Velocity => {
+                let (local, heading, x, z) = integrate_tensor(pred)?;
+                let pj = place_joints(&self.fk.positions(&local)?, &heading, &x, &z)?;
+                (pj, target_joints(&canonical_windows(frames)?)?)
+            }
+        };
+        let t = &self.cfg.train;
+        let pose = l1_loss(pred, &coded)?;
         let joints = l1_loss(&pj, &gj)?;
-        let (pv, gv) = (time_diff(pred, 1)?, time_diff(frames, 1)?);
+        let (pv, gv) = (time_diff(pred, 1)?, time_diff(&coded, 1)?);
         let (pjv, gjv) = (time_diff(&pj, 1)?, time_diff(&gj, 1)?);
         let velocity = (l1_loss(&pv, &gv)? + l1_loss(&pjv, &gjv)?)?;
         let acceleration = (l1_loss(&time_diff(&pv, 1)?, &time_diff(&gv, 1)?)?
@@ -770,6 +867,16 @@ impl TokenizerModel {
             vq,
         })
     }
+}
+
+/// Each sequence of `frames` `[b, t, 147]` moved to its first frame's canonical placement.
+fn canonical_windows(frames: &Tensor) -> candle_core::Result<Tensor> {
+    let (_, t, _) = frames.dims3()?;
+    let mut data: Vec<f32> = frames.flatten_all()?.to_vec1()?;
+    for seq in data.chunks_exact_mut(t * FRAME_DIMS) {
+        Placement::of(&seq[..FRAME_DIMS]).to_canonical(seq);
+    }
+    Tensor::from_vec(data, frames.dims(), frames.device())
 }
 
 /// A trained tokenizer ready for inference: the API the generator uses.
@@ -816,6 +923,17 @@ impl Tokenizer {
             message,
         })?;
         norm.check(origin)?;
+        if norm.mean.len() != cfg.root.dims() {
+            return Err(TokenizerError::Norm {
+                path: origin.to_path_buf(),
+                message: format!(
+                    "{} values a dimension, but the config's root coding {:?} needs {}",
+                    norm.mean.len(),
+                    cfg.root,
+                    cfg.root.dims()
+                ),
+            });
+        }
         let device = Device::Cpu;
         let vb = VarBuilder::from_buffered_safetensors(safetensors, DType::F32, &device)
             .map_err(werr)?;
@@ -878,7 +996,8 @@ impl Tokenizer {
 
     /// The motion (30 fps, 8 frames per token) decoded from upper and lower tokens; the
     /// two lists are truncated to the shorter one. Out-of-range tokens wrap. 6D rows are
-    /// Gram–Schmidt-cleaned so each is an exact rotation.
+    /// Gram–Schmidt-cleaned so each is an exact rotation. A velocity-coded root is
+    /// integrated from the origin, facing +Z.
     pub fn decode(&self, upper: &[u16], lower: &[u16]) -> Result<Motion> {
         let n = upper.len().min(lower.len());
         if n == 0 {
@@ -897,72 +1016,66 @@ impl Tokenizer {
 
     /// Encode then decode, trimmed to the input's length, with the codes used.
     ///
-    /// The motion is first put in its [`Placement`]'s canonical frame (its first frame's
-    /// root over the origin, facing +Z, where the training clips dance) and put back
-    /// after decoding: where a dancer stands and which way it faces is not part of the
-    /// dance, so a clip moved or turned on the floor gets the same codes.
+    /// Where a dancer stands and which way it faces is not part of the dance, so a clip
+    /// moved or turned on the floor gets the same codes and the same error:
+    /// - [`RootCoding::Absolute`]: the motion is put in its first frame's [`Placement`]'s
+    ///   canonical frame (root over the origin, facing +Z, where the training clips
+    ///   dance) and put back after decoding;
+    /// - [`RootCoding::Velocity`]: the codes hold no placement; the decoded trajectory
+    ///   is integrated from the clip's placement at the start of every tokenizer window
+    ///   (`window_frames`, 12 s by default): the codes plus one placement a window, as a
+    ///   recording would keep them, so an error in the decoded velocities drifts for at
+    ///   most one window.
     pub fn reconstruct_with_codes(&self, motion: &Motion) -> Result<(Motion, Vec<u16>, Vec<u16>)> {
         let t = motion.num_frames();
         if t == 0 {
             return Ok((motion.clone(), Vec::new(), Vec::new()));
         }
-        let place = Placement::of(motion.frame(0));
-        let mut canonical = motion.data().to_vec();
-        place.to_canonical(&mut canonical);
-        let (u, l) = self.encode(&Motion::new(motion.fps(), canonical)?)?;
-        let out = self.decode(&u, &l)?.slice(0, t);
-        let mut data = out.data().to_vec();
-        place.restore(&mut data);
-        Ok((Motion::new(out.fps(), data)?, u, l))
-    }
-}
-
-/// Where a clip stands on the floor and which way it faces, from one frame: the root's
-/// horizontal position and the pelvis's heading (its forward +Z axis turned about the
-/// vertical). Moving a clip into the canonical frame (that frame's root over the origin,
-/// facing +Z) and back is exact up to float rounding.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Placement {
-    /// Root x, metres.
-    pub x_m: f32,
-    /// Root z, metres.
-    pub z_m: f32,
-    /// Heading about +Y, radians (0 facing +Z).
-    pub heading_rad: f32,
-}
-
-impl Placement {
-    /// The placement of `frame` (147 values).
-    pub fn of(frame: &[f32]) -> Self {
-        let forward = mat3_from_6d(&frame[3..9]) * glam::Vec3::Z;
-        let heading_rad = if forward.x.abs() + forward.z.abs() > 1e-6 {
-            forward.x.atan2(forward.z)
-        } else {
-            0.0 // facing straight up or down: no heading to undo
-        };
-        Self {
-            x_m: frame[0],
-            z_m: frame[2],
-            heading_rad,
+        match self.config().root {
+            RootCoding::Absolute => {
+                let place = Placement::of(motion.frame(0));
+                let mut canonical = motion.data().to_vec();
+                place.to_canonical(&mut canonical);
+                let (u, l) = self.encode(&Motion::new(motion.fps(), canonical)?)?;
+                let out = self.decode(&u, &l)?.slice(0, t);
+                let mut data = out.data().to_vec();
+                place.restore(&mut data);
+                Ok((Motion::new(out.fps(), data)?, u, l))
+            }
+            RootCoding::Velocity => {
+                let (u, l) = self.encode(motion)?;
+                let coded = self.decode_coded(&u, &l)?;
+                let dims = RootCoding::Velocity.dims();
+                let window = self.config().window_frames;
+                let mut data = Vec::with_capacity(t * FRAME_DIMS);
+                for (w, chunk) in coded[..t * dims].chunks(window * dims).enumerate() {
+                    let start = Placement::of(motion.frame(w * window));
+                    // The window's first coded frame carries the step into it; its
+                    // placement is known, so start the integration on it.
+                    let mut first = chunk[..dims].to_vec();
+                    first[0] = 0.0;
+                    first[2] = 0.0;
+                    first[crate::root::TURN_RATE_DIM] = 0.0;
+                    let mut integ = RootIntegrator::new(start);
+                    integ.integrate_into(&first, &mut data);
+                    integ.integrate_into(&chunk[dims..], &mut data);
+                }
+                clean_rotations(&mut data);
+                Ok((Motion::new(FPS, data)?, u, l))
+            }
         }
     }
 
-    /// Moves frames (`n × 147`) so this placement becomes the canonical one.
-    pub fn to_canonical(&self, frames: &mut [f32]) {
-        for f in frames.chunks_exact_mut(FRAME_DIMS) {
-            f[0] -= self.x_m;
-            f[2] -= self.z_m;
+    /// The coded frames (8 per token, [`RootCoding::dims`] values each, row-major)
+    /// decoded from upper and lower tokens, before any root integration: what a stream
+    /// integrates itself. The lists are truncated to the shorter one.
+    pub fn decode_coded(&self, upper: &[u16], lower: &[u16]) -> Result<Vec<f32>> {
+        let n = upper.len().min(lower.len());
+        if n == 0 {
+            return Ok(Vec::new());
         }
-        crate::augment::rotate_about_vertical(frames, -self.heading_rad);
-    }
-
-    /// Undoes [`Self::to_canonical`].
-    pub fn restore(&self, frames: &mut [f32]) {
-        crate::augment::rotate_about_vertical(frames, self.heading_rad);
-        for f in frames.chunks_exact_mut(FRAME_DIMS) {
-            f[0] += self.x_m;
-            f[2] += self.z_m;
-        }
+        let frames = self.model.decode_coded_indices(&upper[..n], &lower[..n])?;
+        Ok(frames.flatten_all()?.to_vec1()?)
     }
 }
 

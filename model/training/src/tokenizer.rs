@@ -156,11 +156,22 @@ pub fn batch_tensor(
     Tensor::from_vec(data, (windows.len(), len, FRAME_DIMS), device)
 }
 
-/// The frames of `windows` back to back (`b × len × 147`, row-major).
+/// Shortest clip, as a fraction of the window, that still gives a training window.
+const MIN_SHORT_CLIP_FRACTION: f32 = 0.25;
+
+/// The frames of `windows` back to back (`b × len × 147`, row-major); a window running
+/// past its clip's end holds the last frame.
 fn batch_frames(clips: &[Motion], windows: &[(usize, usize)], len: usize) -> Vec<f32> {
     let mut data = Vec::with_capacity(windows.len() * len * FRAME_DIMS);
     for &(c, s) in windows {
-        data.extend_from_slice(&clips[c].data()[s * FRAME_DIMS..(s + len) * FRAME_DIMS]);
+        let d = clips[c].data();
+        let end = ((s + len) * FRAME_DIMS).min(d.len());
+        data.extend_from_slice(&d[s * FRAME_DIMS..end]);
+        let held = s + len - end / FRAME_DIMS;
+        let last = &d[end - FRAME_DIMS..end];
+        for _ in 0..held {
+            data.extend_from_slice(last);
+        }
     }
     data
 }
@@ -198,14 +209,12 @@ pub fn train_tokenizer(
         PoseNorm::load(&ckpt_dir.join(nets::tokenizer::NORM_FILE))?
     } else if cfg.train.augment {
         let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x7475_726e);
-        PoseNorm::from_motions(&augment::augmented_copies(
-            clips,
-            len,
-            cfg.train.pose_augment,
-            &mut rng,
-        ))
+        PoseNorm::from_coded_motions(
+            cfg.root,
+            &augment::augmented_copies(clips, len, cfg.train.pose_augment, &mut rng),
+        )
     } else {
-        PoseNorm::from_motions(clips)
+        PoseNorm::from_coded_motions(cfg.root, clips)
     };
     let mut varmap = VarMap::new();
     let model = TokenizerModel::init(cfg, &norm, &varmap, opts.seed, &device)?;
@@ -327,13 +336,19 @@ fn save_checkpoint(
 }
 
 /// Start frames of the windows of `len` frames, hop `stride`, that fit in each clip:
-/// `(clip index, start frame)`. Clips shorter than `len` contribute none.
+/// `(clip index, start frame)`. A clip shorter than `len` but at least
+/// [`MIN_SHORT_CLIP_FRACTION`] of it gives one window from its start, its last frame
+/// held to the end (real takes can be shorter than a window: CMU's ballet takes last
+/// 4–12 s); shorter clips contribute none.
 fn windows(clips: &[Motion], len: usize, stride: usize) -> Vec<(usize, usize)> {
     let stride = stride.max(1);
     let mut out = Vec::new();
     for (ci, clip) in clips.iter().enumerate() {
         let t = clip.num_frames();
         if t < len {
+            if t > 0 && t as f32 >= len as f32 * MIN_SHORT_CLIP_FRACTION {
+                out.push((ci, 0));
+            }
             continue;
         }
         let mut s = 0;

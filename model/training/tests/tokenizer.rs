@@ -8,8 +8,8 @@ use evaluation::tokenizer::{evaluate, motion_errors};
 use nets::fk_tensor::FkTensor;
 use nets::fsq::Fsq;
 use nets::tokenizer::{
-    PoseNorm, QuantizerKind, Tokenizer, TokenizerConfig, TokenizerError, TokenizerModel,
-    TokenizerTrainConfig, CONFIG_FILE, WEIGHTS_FILE,
+    PoseNorm, QuantizerKind, RootCoding, Tokenizer, TokenizerConfig, TokenizerError,
+    TokenizerModel, TokenizerTrainConfig, CONFIG_FILE, WEIGHTS_FILE,
 };
 use retarget::fk::forward_kinematics_motion;
 use retarget::motion::{Motion, FRAME_DIMS};
@@ -27,6 +27,7 @@ fn tiny_config(quantizer: QuantizerKind) -> TokenizerConfig {
         vq_codes: 1000,
         vq_code_dim: None,
         vq_commitment: 0.25,
+        root: RootCoding::Absolute,
         train: TokenizerTrainConfig {
             batch_size: 4,
             learning_rate: 3e-3,
@@ -133,10 +134,11 @@ fn batch_gradient_is_the_sum_of_item_gradients() {
     }
 }
 
-fn assert_every_parameter_gets_a_gradient(quantizer: QuantizerKind) {
-    let cfg = tiny_config(quantizer);
+fn assert_every_parameter_gets_a_gradient(quantizer: QuantizerKind, root: RootCoding) {
+    let mut cfg = tiny_config(quantizer);
+    cfg.root = root;
     let data = clips(2, 64);
-    let norm = PoseNorm::from_motions(&data);
+    let norm = PoseNorm::from_coded_motions(root, &data);
     let varmap = VarMap::new();
     let model = TokenizerModel::init(&cfg, &norm, &varmap, 1, &Device::Cpu).unwrap();
     let x = batch_tensor(&data, &[(0, 0), (1, 0)], 64, &Device::Cpu).unwrap();
@@ -167,17 +169,32 @@ fn assert_every_parameter_gets_a_gradient(quantizer: QuantizerKind) {
 
 #[test]
 fn every_fsq_tokenizer_parameter_receives_a_gradient() {
-    assert_every_parameter_gets_a_gradient(QuantizerKind::Fsq);
+    assert_every_parameter_gets_a_gradient(QuantizerKind::Fsq, RootCoding::Absolute);
 }
 
 #[test]
 fn every_vq_tokenizer_parameter_receives_a_gradient() {
-    assert_every_parameter_gets_a_gradient(QuantizerKind::Vq);
+    assert_every_parameter_gets_a_gradient(QuantizerKind::Vq, RootCoding::Absolute);
+}
+
+#[test]
+fn every_velocity_coded_tokenizer_parameter_receives_a_gradient() {
+    assert_every_parameter_gets_a_gradient(QuantizerKind::Fsq, RootCoding::Velocity);
 }
 
 #[test]
 fn tiny_training_run_halves_the_loss() {
+    tiny_training_run_halves_the_loss_with(RootCoding::Absolute);
+}
+
+#[test]
+fn a_velocity_coded_tiny_training_run_halves_the_loss() {
+    tiny_training_run_halves_the_loss_with(RootCoding::Velocity);
+}
+
+fn tiny_training_run_halves_the_loss_with(root: RootCoding) {
     let mut cfg = tiny_config(QuantizerKind::Fsq);
+    cfg.root = root;
     cfg.feature_dim = 32;
     cfg.train.epochs = 1000;
     let data = clips(4, 128);
@@ -250,7 +267,7 @@ fn training_is_deterministic_and_resume_replays_the_same_steps() {
 
 fn saved_random_tokenizer(dir: &std::path::Path, cfg: &TokenizerConfig) -> Tokenizer {
     let data = clips(1, 64);
-    let norm = PoseNorm::from_motions(&data);
+    let norm = PoseNorm::from_coded_motions(cfg.root, &data);
     let varmap = VarMap::new();
     TokenizerModel::init(cfg, &norm, &varmap, 5, &Device::Cpu).unwrap();
     Tokenizer::save_parts(dir, cfg, &norm, &varmap).unwrap();
@@ -487,10 +504,21 @@ fn fused_gelu_matches_candles_gelu_and_its_gradient() {
 
 #[test]
 fn a_clip_moved_and_turned_on_the_floor_reconstructs_with_the_same_error() {
+    moved_and_turned_reconstructs_with_the_same_error(RootCoding::Absolute);
+}
+
+#[test]
+fn a_velocity_coded_clip_moved_and_turned_reconstructs_with_the_same_error() {
+    moved_and_turned_reconstructs_with_the_same_error(RootCoding::Velocity);
+}
+
+fn moved_and_turned_reconstructs_with_the_same_error(root: RootCoding) {
     use nets::augment::rotate_about_vertical;
     use nets::tokenizer::Placement;
     let dir = tempfile::tempdir().unwrap();
-    let tok = saved_random_tokenizer(dir.path(), &tiny_config(QuantizerKind::Fsq));
+    let mut cfg = tiny_config(QuantizerKind::Fsq);
+    cfg.root = root;
+    let tok = saved_random_tokenizer(dir.path(), &cfg);
     let clip = random_smooth_motion(21, 96).unwrap();
     let mut data = clip.data().to_vec();
     rotate_about_vertical(&mut data, std::f32::consts::FRAC_PI_2);
@@ -521,4 +549,16 @@ fn a_clip_moved_and_turned_on_the_floor_reconstructs_with_the_same_error() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0f32, f32::max);
     assert!(worst < 1e-4, "{worst}");
+}
+
+#[test]
+fn a_norm_that_does_not_fit_the_root_coding_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = tiny_config(QuantizerKind::Fsq);
+    saved_random_tokenizer(dir.path(), &cfg);
+    // The same folder's config switched to velocity coding: 147 norm values, 148 needed.
+    cfg.root = RootCoding::Velocity;
+    std::fs::write(dir.path().join(CONFIG_FILE), cfg.to_toml_string()).unwrap();
+    let e = Tokenizer::load(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("148") && e.contains("Velocity"), "{e}");
 }
