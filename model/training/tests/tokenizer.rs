@@ -504,22 +504,40 @@ fn fused_gelu_matches_candles_gelu_and_its_gradient() {
 
 #[test]
 fn a_clip_moved_and_turned_on_the_floor_reconstructs_with_the_same_error() {
-    moved_and_turned_reconstructs_with_the_same_error(RootCoding::Absolute);
+    let clip = random_smooth_motion(21, 96).unwrap();
+    moved_and_turned_reconstructs_with_the_same_error(&clip, RootCoding::Absolute);
 }
 
 #[test]
 fn a_velocity_coded_clip_moved_and_turned_reconstructs_with_the_same_error() {
-    moved_and_turned_reconstructs_with_the_same_error(RootCoding::Velocity);
+    let clip = random_smooth_motion(21, 96).unwrap();
+    moved_and_turned_reconstructs_with_the_same_error(&clip, RootCoding::Velocity);
 }
 
-fn moved_and_turned_reconstructs_with_the_same_error(root: RootCoding) {
+/// The CMU salsa excerpt committed with its licence in `tests/data` (2.5 s of a held-out
+/// take), at 30 fps.
+fn real_salsa_excerpt() -> Motion {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data/cmu_60_02_excerpt.bvh");
+    retarget::bvh::read_bvh(&path).unwrap().resample(30.0)
+}
+
+#[test]
+fn real_salsa_moved_5_m_and_turned_90_degrees_reconstructs_with_the_same_error() {
+    let clip = real_salsa_excerpt();
+    assert_eq!(clip.num_frames(), 75);
+    for root in [RootCoding::Absolute, RootCoding::Velocity] {
+        moved_and_turned_reconstructs_with_the_same_error(&clip, root);
+    }
+}
+
+fn moved_and_turned_reconstructs_with_the_same_error(clip: &Motion, root: RootCoding) {
     use nets::augment::rotate_about_vertical;
     use nets::tokenizer::Placement;
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = tiny_config(QuantizerKind::Fsq);
     cfg.root = root;
     let tok = saved_random_tokenizer(dir.path(), &cfg);
-    let clip = random_smooth_motion(21, 96).unwrap();
     let mut data = clip.data().to_vec();
     rotate_about_vertical(&mut data, std::f32::consts::FRAC_PI_2);
     for f in data.chunks_exact_mut(FRAME_DIMS) {
@@ -527,10 +545,10 @@ fn moved_and_turned_reconstructs_with_the_same_error(root: RootCoding) {
         f[2] -= 3.0;
     }
     let moved = Motion::new(clip.fps(), data).unwrap();
-    let (rec_a, ua, la) = tok.reconstruct_with_codes(&clip).unwrap();
+    let (rec_a, ua, la) = tok.reconstruct_with_codes(clip).unwrap();
     let (rec_b, ub, lb) = tok.reconstruct_with_codes(&moved).unwrap();
     assert_eq!((ua, la), (ub, lb), "the same dance gets the same codes");
-    let (ea, eb) = (motion_errors(&clip, &rec_a), motion_errors(&moved, &rec_b));
+    let (ea, eb) = (motion_errors(clip, &rec_a), motion_errors(&moved, &rec_b));
     assert!(
         (ea.mpjpe_mm - eb.mpjpe_mm).abs() <= 1.0,
         "{} vs {} mm",
