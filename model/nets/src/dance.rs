@@ -307,12 +307,7 @@ impl DanceModel {
         seed: u64,
     ) -> Result<()> {
         let (_, tvars, gvars) = Self::random_with_vars(tokenizer_cfg, generator_cfg, seed)?;
-        Tokenizer::save_parts(
-            dir,
-            tokenizer_cfg,
-            &PoseNorm::identity_for(tokenizer_cfg.root),
-            &tvars,
-        )?;
+        Tokenizer::save_parts(dir, tokenizer_cfg, &PoseNorm::identity(), &tvars)?;
         let cpath = dir.join(GENERATOR_CONFIG_FILE);
         std::fs::write(&cpath, generator_cfg.to_toml_string()).map_err(|source| {
             DanceError::Io {
@@ -338,13 +333,8 @@ impl DanceModel {
         let device = Device::Cpu;
         let origin = Path::new("<random model>");
         let tvars = VarMap::new();
-        let tmodel = TokenizerModel::init(
-            tokenizer_cfg,
-            &PoseNorm::identity_for(tokenizer_cfg.root),
-            &tvars,
-            seed,
-            &device,
-        )?;
+        let tmodel =
+            TokenizerModel::init(tokenizer_cfg, &PoseNorm::identity(), &tvars, seed, &device)?;
         let gvars = VarMap::new();
         let vb = crate::nn::seeded_var_builder(&gvars, seed ^ 0x5eed, &device);
         let generator =
@@ -580,14 +570,13 @@ impl DanceStream<'_> {
         let (a, b) = (first - self.offset, last - self.offset);
         let tokenizer = &self.model.tokenizer;
         let coded = tokenizer.decode_coded(&self.upper[a..b], &self.lower[a..b])?;
-        let dims = tokenizer.config().root.dims();
-        let skip = (self.emitted - first) * FRAMES_PER_TOKEN * dims;
-        let take = (upto - self.emitted) * FRAMES_PER_TOKEN * dims;
+        let skip = (self.emitted - first) * FRAMES_PER_TOKEN * FRAME_DIMS;
+        let take = (upto - self.emitted) * FRAMES_PER_TOKEN * FRAME_DIMS;
         let coded = &coded[skip..skip + take];
         let mut out = match tokenizer.config().root {
             RootCoding::Absolute => coded.to_vec(),
             RootCoding::Velocity => {
-                let mut out = Vec::with_capacity(coded.len() / dims * FRAME_DIMS);
+                let mut out = Vec::with_capacity(coded.len());
                 self.root.integrate_into(coded, &mut out);
                 out
             }

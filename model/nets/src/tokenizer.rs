@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 use crate::fk_tensor::FkTensor;
 use crate::fsq::Fsq;
 use crate::nn::{activation, l1_loss, time_diff, upsample_nearest, Conv1d, Mlp};
-use crate::root::{integrate_tensor, place_joints, TURN_RATE_DIM};
+use crate::root::{integrate_path, without_position};
 pub use crate::root::{Placement, RootCoding, RootIntegrator};
 use crate::vq::VectorQuantizer;
 
@@ -131,7 +131,7 @@ pub struct TokenizerConfig {
     #[serde(default = "default_commitment")]
     pub vq_commitment: f64,
     /// How the root is coded: `absolute` (the first tokenizers) or `velocity` (codes
-    /// independent of where the dancer stands and faces; [`crate::root`]).
+    /// independent of where the dancer stands; [`crate::root`]).
     #[serde(default)]
     pub root: RootCoding,
     /// Training hyper-parameters.
@@ -319,8 +319,7 @@ impl TokenizerConfig {
     }
 }
 
-/// Per-dimension mean and standard deviation of the coded frames (`norm.json`): 147
-/// values for [`RootCoding::Absolute`], 148 for [`RootCoding::Velocity`].
+/// Per-dimension mean and standard deviation of the 147-dim coded frames (`norm.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PoseNorm {
     /// Mean per dimension.
@@ -333,16 +332,11 @@ pub struct PoseNorm {
 const STD_FLOOR: f32 = 1e-2;
 
 impl PoseNorm {
-    /// The identity normalisation (mean 0, std 1) of [`RootCoding::Absolute`] frames.
+    /// The identity normalisation (mean 0, std 1).
     pub fn identity() -> Self {
-        Self::identity_for(RootCoding::Absolute)
-    }
-
-    /// The identity normalisation of `coding`'s frames.
-    pub fn identity_for(coding: RootCoding) -> Self {
         Self {
-            mean: vec![0.0; coding.dims()],
-            std: vec![1.0; coding.dims()],
+            mean: vec![0.0; FRAME_DIMS],
+            std: vec![1.0; FRAME_DIMS],
         }
     }
 
@@ -356,12 +350,11 @@ impl PoseNorm {
         coding: RootCoding,
         motions: impl IntoIterator<Item = &'a Motion>,
     ) -> Self {
-        let dims = coding.dims();
-        let mut sum = vec![0f64; dims];
-        let mut sq = vec![0f64; dims];
+        let mut sum = vec![0f64; FRAME_DIMS];
+        let mut sq = vec![0f64; FRAME_DIMS];
         let mut n = 0usize;
         for m in motions {
-            for frame in coding.code(m.data()).chunks_exact(dims) {
+            for frame in coding.code(m.data()).chunks_exact(FRAME_DIMS) {
                 for (i, &v) in frame.iter().enumerate() {
                     sum[i] += v as f64;
                     sq[i] += (v as f64) * (v as f64);
@@ -370,7 +363,7 @@ impl PoseNorm {
             }
         }
         if n == 0 {
-            return Self::identity_for(coding);
+            return Self::identity();
         }
         let mean: Vec<f32> = sum.iter().map(|s| (s / n as f64) as f32).collect();
         let std = sq
@@ -389,14 +382,11 @@ impl PoseNorm {
             path: path.to_path_buf(),
             message,
         };
-        let codings = [RootCoding::Absolute, RootCoding::Velocity];
-        if self.mean.len() != self.std.len() || !codings.iter().any(|c| c.dims() == self.mean.len())
-        {
+        if self.mean.len() != FRAME_DIMS || self.std.len() != FRAME_DIMS {
             return Err(bad(format!(
-                "mean has {} and std {} values, expected {FRAME_DIMS} or {} each",
+                "mean has {} and std {} values, expected {FRAME_DIMS} each",
                 self.mean.len(),
-                self.std.len(),
-                FRAME_DIMS + 1
+                self.std.len()
             )));
         }
         if let Some(i) = self.std.iter().position(|s| !(s.is_finite() && *s > 0.0)) {
@@ -452,14 +442,9 @@ pub fn upper_dims() -> Vec<u32> {
     branch_dims(&UPPER_BODY, false)
 }
 
-/// Dimensions of the lower-body branch (root translation + its joints' 6D, and with
-/// [`RootCoding::Velocity`] the turn rate).
-pub fn lower_dims(coding: RootCoding) -> Vec<u32> {
-    let mut dims = branch_dims(&LOWER_BODY, true);
-    if coding == RootCoding::Velocity {
-        dims.push(TURN_RATE_DIM as u32);
-    }
-    dims
+/// Dimensions of the lower-body branch (root translation or velocity + its joints' 6D).
+pub fn lower_dims() -> Vec<u32> {
+    branch_dims(&LOWER_BODY, true)
 }
 
 /// The encoder of one branch: 3 × (Conv1d stride 2) + MLP (`conv1..3`, `mlp`).
@@ -626,6 +611,9 @@ pub struct LossParts {
     pub acceleration: f32,
     /// VQ codebook + commitment loss, 0 for FSQ.
     pub vq: f32,
+    /// Root displacement over 1 s of the integrated path (velocity coding; 0 for
+    /// absolute).
+    pub trajectory: f32,
 }
 
 /// The two-branch tokenizer network with its normalisation and FK.
@@ -644,24 +632,16 @@ pub struct TokenizerModel {
 }
 
 impl TokenizerModel {
-    /// Builds the network; parameters come from (or are created in) `vb`. The norm must
-    /// have one value per coded dimension (`cfg.root`).
+    /// Builds the network; parameters come from (or are created in) `vb`.
     pub fn new(
         cfg: &TokenizerConfig,
         norm: &PoseNorm,
         vb: VarBuilder,
     ) -> std::result::Result<Self, candle_core::Error> {
         let device = vb.device().clone();
-        let dims = cfg.root.dims();
-        if norm.mean.len() != dims || norm.std.len() != dims {
-            candle_core::bail!(
-                "the normalisation has {} values, the {:?} root coding needs {dims}",
-                norm.mean.len(),
-                cfg.root
-            );
-        }
+        let dims = FRAME_DIMS;
         let up = upper_dims();
-        let lo = lower_dims(cfg.root);
+        let lo = lower_dims();
         let mut unpermute = vec![0u32; dims];
         for (pos, &d) in up.iter().chain(lo.iter()).enumerate() {
             unpermute[d as usize] = pos as u32;
@@ -719,30 +699,33 @@ impl TokenizerModel {
         self.denormalise(&joined.index_select(&self.unpermute, D::Minus1)?)
     }
 
-    /// Standard frames `[b, t, 147]` as this model's coded frames `[b, t, dims]` (each
+    /// Standard frames `[b, t, 147]` as this model's coded frames `[b, t, 147]` (each
     /// sequence coded on its own).
     pub fn code(&self, frames: &Tensor) -> candle_core::Result<Tensor> {
         match self.cfg.root {
             RootCoding::Absolute => Ok(frames.clone()),
             RootCoding::Velocity => {
-                let (b, t, _) = frames.dims3()?;
+                let (_, t, _) = frames.dims3()?;
                 let data: Vec<f32> = frames.flatten_all()?.to_vec1()?;
-                let coded = crate::root::to_velocity(&data);
-                Tensor::from_vec(coded, (b, t, RootCoding::Velocity.dims()), frames.device())
+                let mut coded = Vec::with_capacity(data.len());
+                for seq in data.chunks_exact(t * FRAME_DIMS) {
+                    coded.extend(crate::root::to_velocity(seq));
+                }
+                Tensor::from_vec(coded, frames.dims(), frames.device())
             }
         }
     }
 
-    /// Coded frames `[b, t, dims]` as standard frames `[b, t, 147]`; velocity-coded
-    /// sequences are integrated from the canonical placement (origin, facing +Z).
+    /// Coded frames `[b, t, 147]` as standard frames `[b, t, 147]`; velocity-coded
+    /// sequences are integrated from the origin.
     pub fn uncode(&self, coded: &Tensor) -> candle_core::Result<Tensor> {
         match self.cfg.root {
             RootCoding::Absolute => Ok(coded.clone()),
             RootCoding::Velocity => {
-                let (b, t, d) = coded.dims3()?;
+                let (b, t, _) = coded.dims3()?;
                 let data: Vec<f32> = coded.flatten_all()?.to_vec1()?;
                 let mut out = Vec::with_capacity(b * t * FRAME_DIMS);
-                for seq in data.chunks_exact(t * d) {
+                for seq in data.chunks_exact(t * FRAME_DIMS) {
                     RootIntegrator::default().integrate_into(seq, &mut out);
                 }
                 Tensor::from_vec(out, (b, t, FRAME_DIMS), coded.device())
@@ -764,7 +747,7 @@ impl TokenizerModel {
         Ok((zu, zl))
     }
 
-    /// Encodes, quantizes and decodes coded frames `[b, t, dims]`: the coded output and
+    /// Encodes, quantizes and decodes coded frames `[b, t, 147]`: the coded output and
     /// the token indices.
     fn reconstruct_coded(&self, coded: &Tensor) -> candle_core::Result<Reconstruction> {
         let (zu, zl) = self.encode_coded(coded)?;
@@ -803,7 +786,7 @@ impl TokenizerModel {
         ))
     }
 
-    /// Coded frames `[1, 8n, dims]` (raw units) decoded from `n` upper and lower code
+    /// Coded frames `[1, 8n, 147]` (raw units) decoded from `n` upper and lower code
     /// indices.
     pub fn decode_coded_indices(
         &self,
@@ -819,7 +802,7 @@ impl TokenizerModel {
     }
 
     /// Frames `[1, 8n, 147]` (raw units) decoded from `n` upper and lower code indices
-    /// (velocity-coded roots integrated from the canonical placement).
+    /// (velocity-coded roots integrated from the origin).
     pub fn decode_indices(&self, upper: &[u16], lower: &[u16]) -> candle_core::Result<Tensor> {
         self.uncode(&self.decode_coded_indices(upper, lower)?)
     }
@@ -827,19 +810,30 @@ impl TokenizerModel {
     /// The paper's reconstruction loss of frames `[b, t, 147]` (raw units).
     ///
     /// With [`RootCoding::Velocity`] the pose term is taken on the coded frames and the
-    /// joint terms on world positions integrated over the window from its first frame
-    /// (both sides in the window's canonical placement), so a velocity error that would
-    /// make the decoded dancer drift is paid for where it accumulates.
+    /// joint terms on the pose where it stands (root x, z at 0), as the absolute
+    /// tokenizer's joints are taken where the clip is. The path gets its own term: the
+    /// root's displacement over every [`TRAJECTORY_HORIZON`] frames of the integrated
+    /// velocity, so a bias that would make the decoded dancer drift is paid for without a
+    /// whole window's accumulated error in every gradient.
     pub fn loss(&self, frames: &Tensor) -> candle_core::Result<LossParts> {
         let coded = self.code(frames)?;
         let rec = self.reconstruct_coded(&coded)?;
         let pred = &rec.frames;
-        let (pj, gj) = match self.cfg.root {
-            RootCoding::Absolute => (self.fk.positions(pred)?, target_joints(frames)?),
+        let (pj, gj, trajectory) = match self.cfg.root {
+            RootCoding::Absolute => (self.fk.positions(pred)?, target_joints(frames)?, None),
             RootCoding::Velocity => {
-                let (local, heading, x, z) = integrate_tensor(pred)?;
-                let pj = place_joints(&self.fk.positions(&local)?, &heading, &x, &z)?;
-                (pj, target_joints(&canonical_windows(frames)?)?)
+                let (px, pz) = integrate_path(pred, frames)?;
+                let (gx, gz) = integrate_path(&coded, frames)?;
+                let h = TRAJECTORY_HORIZON
+                    .min(coded.dim(1)?.saturating_sub(1))
+                    .max(1);
+                let lag = |x: &Tensor| lagged_diff(x, h);
+                let traj = (l1_loss(&lag(&px)?, &lag(&gx)?)? + l1_loss(&lag(&pz)?, &lag(&gz)?)?)?;
+                (
+                    self.fk.positions(&without_position(pred)?)?,
+                    target_joints(&without_position(frames)?)?,
+                    Some(traj),
+                )
             }
         };
         let t = &self.cfg.train;
@@ -853,6 +847,11 @@ impl TokenizerModel {
         let mut total = ((&pose + &joints)?
             + (&velocity * t.velocity_weight)?
             + (&acceleration * t.acceleration_weight)?)?;
+        let mut traj = 0.0;
+        if let Some(l) = &trajectory {
+            total = (total + l)?;
+            traj = l.to_scalar::<f32>()?;
+        }
         let mut vq = 0.0;
         if let Some(l) = &rec.vq_loss {
             total = (total + l)?;
@@ -865,18 +864,18 @@ impl TokenizerModel {
             velocity: velocity.to_scalar()?,
             acceleration: acceleration.to_scalar()?,
             vq,
+            trajectory: traj,
         })
     }
 }
 
-/// Each sequence of `frames` `[b, t, 147]` moved to its first frame's canonical placement.
-fn canonical_windows(frames: &Tensor) -> candle_core::Result<Tensor> {
-    let (_, t, _) = frames.dims3()?;
-    let mut data: Vec<f32> = frames.flatten_all()?.to_vec1()?;
-    for seq in data.chunks_exact_mut(t * FRAME_DIMS) {
-        Placement::of(&seq[..FRAME_DIMS]).to_canonical(seq);
-    }
-    Tensor::from_vec(data, frames.dims(), frames.device())
+/// Frames over which the velocity-coded trajectory loss compares displacements (1 s).
+pub const TRAJECTORY_HORIZON: usize = 30;
+
+/// `x[t + lag] − x[t]` along dimension 1.
+fn lagged_diff(x: &Tensor, lag: usize) -> candle_core::Result<Tensor> {
+    let n = x.dim(1)?;
+    x.narrow(1, lag, n - lag)? - x.narrow(1, 0, n - lag)?
 }
 
 /// A trained tokenizer ready for inference: the API the generator uses.
@@ -923,17 +922,6 @@ impl Tokenizer {
             message,
         })?;
         norm.check(origin)?;
-        if norm.mean.len() != cfg.root.dims() {
-            return Err(TokenizerError::Norm {
-                path: origin.to_path_buf(),
-                message: format!(
-                    "{} values a dimension, but the config's root coding {:?} needs {}",
-                    norm.mean.len(),
-                    cfg.root,
-                    cfg.root.dims()
-                ),
-            });
-        }
         let device = Device::Cpu;
         let vb = VarBuilder::from_buffered_safetensors(safetensors, DType::F32, &device)
             .map_err(werr)?;
@@ -997,7 +985,7 @@ impl Tokenizer {
     /// The motion (30 fps, 8 frames per token) decoded from upper and lower tokens; the
     /// two lists are truncated to the shorter one. Out-of-range tokens wrap. 6D rows are
     /// Gram–Schmidt-cleaned so each is an exact rotation. A velocity-coded root is
-    /// integrated from the origin, facing +Z.
+    /// integrated from the origin.
     pub fn decode(&self, upper: &[u16], lower: &[u16]) -> Result<Motion> {
         let n = upper.len().min(lower.len());
         if n == 0 {
@@ -1016,57 +1004,53 @@ impl Tokenizer {
 
     /// Encode then decode, trimmed to the input's length, with the codes used.
     ///
-    /// Where a dancer stands and which way it faces is not part of the dance, so a clip
-    /// moved or turned on the floor gets the same codes and the same error:
-    /// - [`RootCoding::Absolute`]: the motion is put in its first frame's [`Placement`]'s
-    ///   canonical frame (root over the origin, facing +Z, where the training clips
-    ///   dance) and put back after decoding;
-    /// - [`RootCoding::Velocity`]: the codes hold no placement; the decoded trajectory
-    ///   is integrated from the clip's placement at the start of every tokenizer window
-    ///   (`window_frames`, 12 s by default): the codes plus one placement a window, as a
-    ///   recording would keep them, so an error in the decoded velocities drifts for at
-    ///   most one window.
+    /// The motion is first put in its first frame's [`Placement`]'s canonical frame
+    /// (root over the origin, facing +Z, where the training clips dance) and put back
+    /// after decoding: where a dancer stands and which way it faces is not part of the
+    /// dance, so a clip moved or turned on the floor gets the same codes and the same
+    /// error. With [`RootCoding::Velocity`] the codes hold no position at all; the
+    /// decoded path is integrated from the clip's position at the start of every
+    /// tokenizer window (`window_frames`, 12 s by default): the codes plus one position a
+    /// window, so an error in the decoded velocities drifts for at most one window.
     pub fn reconstruct_with_codes(&self, motion: &Motion) -> Result<(Motion, Vec<u16>, Vec<u16>)> {
         let t = motion.num_frames();
         if t == 0 {
             return Ok((motion.clone(), Vec::new(), Vec::new()));
         }
-        match self.config().root {
-            RootCoding::Absolute => {
-                let place = Placement::of(motion.frame(0));
-                let mut canonical = motion.data().to_vec();
-                place.to_canonical(&mut canonical);
-                let (u, l) = self.encode(&Motion::new(motion.fps(), canonical)?)?;
-                let out = self.decode(&u, &l)?.slice(0, t);
-                let mut data = out.data().to_vec();
-                place.restore(&mut data);
-                Ok((Motion::new(out.fps(), data)?, u, l))
-            }
+        let place = Placement::of(motion.frame(0));
+        let mut canonical = motion.data().to_vec();
+        place.to_canonical(&mut canonical);
+        let (u, l) = self.encode(&Motion::new(motion.fps(), canonical.clone())?)?;
+        let mut data = match self.config().root {
+            RootCoding::Absolute => self.decode(&u, &l)?.slice(0, t).data().to_vec(),
             RootCoding::Velocity => {
-                let (u, l) = self.encode(motion)?;
                 let coded = self.decode_coded(&u, &l)?;
-                let dims = RootCoding::Velocity.dims();
                 let window = self.config().window_frames;
                 let mut data = Vec::with_capacity(t * FRAME_DIMS);
-                for (w, chunk) in coded[..t * dims].chunks(window * dims).enumerate() {
-                    let start = Placement::of(motion.frame(w * window));
-                    // The window's first coded frame carries the step into it; its
-                    // placement is known, so start the integration on it.
-                    let mut first = chunk[..dims].to_vec();
+                for (w, chunk) in coded[..t * FRAME_DIMS]
+                    .chunks(window * FRAME_DIMS)
+                    .enumerate()
+                {
+                    let start = w * window * FRAME_DIMS;
+                    let at = Placement::of(&canonical[start..start + FRAME_DIMS]);
+                    // The window's first frame carries the step into it; its position is
+                    // known, so the integration starts on it.
+                    let mut first = chunk[..FRAME_DIMS].to_vec();
                     first[0] = 0.0;
                     first[2] = 0.0;
-                    first[crate::root::TURN_RATE_DIM] = 0.0;
-                    let mut integ = RootIntegrator::new(start);
+                    let mut integ = RootIntegrator::new(at);
                     integ.integrate_into(&first, &mut data);
-                    integ.integrate_into(&chunk[dims..], &mut data);
+                    integ.integrate_into(&chunk[FRAME_DIMS..], &mut data);
                 }
                 clean_rotations(&mut data);
-                Ok((Motion::new(FPS, data)?, u, l))
+                data
             }
-        }
+        };
+        place.restore(&mut data);
+        Ok((Motion::new(FPS, data)?, u, l))
     }
 
-    /// The coded frames (8 per token, [`RootCoding::dims`] values each, row-major)
+    /// The coded frames (8 per token, 147 values each, row-major)
     /// decoded from upper and lower tokens, before any root integration: what a stream
     /// integrates itself. The lists are truncated to the shorter one.
     pub fn decode_coded(&self, upper: &[u16], lower: &[u16]) -> Result<Vec<f32>> {

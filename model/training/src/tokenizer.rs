@@ -5,7 +5,7 @@
 //!
 //! - `tokenizer.safetensors`, `tokenizer.toml`, `norm.json`: the final model
 //!   (what [`nets::tokenizer::Tokenizer::load`] reads);
-//! - `loss_log.csv`: one row per step (`step,epoch,total,pose,joints,velocity,acceleration,vq,seconds`);
+//! - `loss_log.csv`: one row per step (`step,epoch,total,pose,joints,velocity,acceleration,vq,trajectory,seconds`);
 //! - `checkpoint/`: the latest weights, Adam moments and `state.json` (step reached).
 //!
 //! Runs are deterministic for a given `seed`: parameters are drawn from a seeded ChaCha
@@ -30,7 +30,7 @@ use nets::tokenizer::{PoseNorm, Tokenizer, TokenizerConfig, TokenizerError, Toke
 
 use super::checkpoint::{epoch_order, prepare_log, RunFileError};
 pub use super::checkpoint::{CHECKPOINT_DIR, LOSS_LOG};
-const LOG_HEADER: &str = "step,epoch,total,pose,joints,velocity,acceleration,vq,seconds";
+const LOG_HEADER: &str = "step,epoch,total,pose,joints,velocity,acceleration,vq,trajectory,seconds";
 
 /// Errors of a training run.
 #[derive(Debug, thiserror::Error)]
@@ -99,6 +99,8 @@ pub struct StepLog {
     pub acceleration: f32,
     /// VQ codebook + commitment (0 for FSQ).
     pub vq: f32,
+    /// Root displacement and turn over 1 s (velocity root coding; 0 for absolute).
+    pub trajectory: f32,
     /// Seconds since the run (or resume) began.
     pub seconds: f32,
 }
@@ -284,11 +286,12 @@ pub fn train_tokenizer(
             velocity: parts.velocity,
             acceleration: parts.acceleration,
             vq: parts.vq,
+            trajectory: parts.trajectory,
             seconds: started.elapsed().as_secs_f32(),
         };
         writeln!(
             log,
-            "{},{},{},{},{},{},{},{},{:.3}",
+            "{},{},{},{},{},{},{},{},{},{:.3}",
             entry.step,
             entry.epoch,
             entry.total,
@@ -297,6 +300,7 @@ pub fn train_tokenizer(
             entry.velocity,
             entry.acceleration,
             entry.vq,
+            entry.trajectory,
             entry.seconds
         )
         .map_err(io_err(&log_path))?;

@@ -568,15 +568,3 @@ fn moved_and_turned_reconstructs_with_the_same_error(clip: &Motion, root: RootCo
         .fold(0.0f32, f32::max);
     assert!(worst < 1e-4, "{worst}");
 }
-
-#[test]
-fn a_norm_that_does_not_fit_the_root_coding_is_named() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut cfg = tiny_config(QuantizerKind::Fsq);
-    saved_random_tokenizer(dir.path(), &cfg);
-    // The same folder's config switched to velocity coding: 147 norm values, 148 needed.
-    cfg.root = RootCoding::Velocity;
-    std::fs::write(dir.path().join(CONFIG_FILE), cfg.to_toml_string()).unwrap();
-    let e = Tokenizer::load(dir.path()).unwrap_err().to_string();
-    assert!(e.contains("148") && e.contains("Velocity"), "{e}");
-}
