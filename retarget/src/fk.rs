@@ -70,6 +70,28 @@ pub fn forward_kinematics_motion(skel: &Skeleton, m: &Motion) -> Vec<FkFrame> {
     out
 }
 
+/// Mean joint displacement per frame step (`len − 1` values, in the positions' units):
+/// the "speed" curve whose local minima are the kinematic beats of AIST++ / Bailando's
+/// beat-alignment score. Computed in f64 from the f32 positions. Shared by the BAS
+/// (`evaluation`) and the kinematic beat finder (`corpus::accompany`).
+pub fn mean_joint_speed(positions: &[[Vec3; NUM_JOINTS]]) -> Vec<f64> {
+    let p64 = |v: Vec3| [f64::from(v.x), f64::from(v.y), f64::from(v.z)];
+    positions
+        .windows(2)
+        .map(|w| {
+            let s: f64 = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(&a, &b)| {
+                    let (a, b) = (p64(a), p64(b));
+                    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()
+                })
+                .sum();
+            s / NUM_JOINTS as f64
+        })
+        .collect()
+}
+
 #[cfg(test)]
 #[allow(clippy::needless_range_loop)] // joint-indexed parallel arrays
 mod tests {

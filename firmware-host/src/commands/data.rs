@@ -1,5 +1,6 @@
 //! `mathdance data …`: dataset tools. `data synth` writes the procedural corpus;
-//! `data import` turns folders of real motion capture (BVH) into a corpus.
+//! `data import` turns folders of real motion capture (BVH) into a corpus; `data accompany`
+//! makes music for an imported corpus from each clip's own beats.
 
 use anyhow::Context;
 use clap::{Args as ClapArgs, Subcommand};
@@ -21,6 +22,31 @@ enum DataCommand {
     /// Import folders of BVH motion capture into a corpus (motion/*.npy, splits.json,
     /// corpus.json with each clip's provenance); some trials of every subject are held out.
     Import(ImportArgs),
+    /// Make paired training data from an imported corpus that has no music: find each
+    /// clip's beats in its motion and synthesise music on them (motion copied unchanged;
+    /// split and provenance kept; how the music was made recorded per clip).
+    Accompany(AccompanyArgs),
+}
+
+/// `data accompany` options.
+#[derive(ClapArgs, Debug)]
+struct AccompanyArgs {
+    /// The imported corpus (motion/*.npy, splits.json, corpus.json; `data import` writes it).
+    #[arg(long = "from", value_name = "REAL_CORPUS")]
+    from: PathBuf,
+    /// The paired corpus to create (must not exist).
+    #[arg(long, value_name = "PAIRED_CORPUS")]
+    out: PathBuf,
+    /// Seed of the style choice and the music: the same seed gives the same files.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Audio sample rate, Hz.
+    #[arg(long, default_value_t = 22_050)]
+    sample_rate: u32,
+    /// One genre's style for every clip (a name of the 16 genres) instead of choosing by
+    /// tempo.
+    #[arg(long)]
+    style: Option<String>,
 }
 
 /// `data import` options.
@@ -73,7 +99,52 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         DataCommand::Synth(a) => synth(a),
         DataCommand::Import(a) => import(a),
+        DataCommand::Accompany(a) => accompany(a),
     }
+}
+
+fn accompany(a: AccompanyArgs) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let style = match a.style.as_deref() {
+        None => None,
+        Some(name) => Some(music::genres::genre_id(name).with_context(|| {
+            format!(
+                "--style {name}: not one of the 16 genres ({})",
+                music::genres::GENRES.join(", ")
+            )
+        })?),
+    };
+    anyhow::ensure!(
+        (8_000..=96_000).contains(&a.sample_rate),
+        "--sample-rate {}: must be 8000..=96000 Hz",
+        a.sample_rate
+    );
+    let opts = corpus::accompany::AccompanyOptions {
+        seed: a.seed,
+        sample_rate: a.sample_rate,
+        style,
+    };
+    let report = corpus::accompany::accompany_corpus(&a.from, &a.out, &opts, |done, total| {
+        tracing::info!(
+            "clip {done}/{total} accompanied ({:.1} s elapsed)",
+            started.elapsed().as_secs_f64()
+        );
+    })
+    .with_context(|| format!("accompanying {} into {}", a.from.display(), a.out.display()))?;
+    let weak = report
+        .clips
+        .values()
+        .filter(|(_, r)| r.pulse == corpus::accompany::Pulse::Weak)
+        .count();
+    println!(
+        "accompanied {} clips ({} with a weak pulse), {:.1} min of music, into {} in {:.1} s",
+        report.clips.len(),
+        weak,
+        report.music_s / 60.0,
+        a.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 fn import(a: ImportArgs) -> anyhow::Result<()> {
@@ -190,5 +261,54 @@ mod tests {
         let Cmd::Data(args) = Cli::try_parse_from(argv).unwrap().cmd;
         let err = run(args).unwrap_err();
         assert!(format!("{err:#}").contains("minutes"), "{err:#}");
+    }
+
+    #[test]
+    fn data_accompany_names_the_file_when_the_input_is_not_an_imported_corpus() {
+        let dir = tempfile::tempdir().unwrap();
+        let from = dir.path().join("nothing_here");
+        std::fs::create_dir_all(&from).unwrap();
+        let out = dir.path().join("paired");
+        let (from_s, out_s) = (
+            from.to_string_lossy().into_owned(),
+            out.to_string_lossy().into_owned(),
+        );
+        let argv = [
+            "mathdance",
+            "data",
+            "accompany",
+            "--from",
+            &from_s,
+            "--out",
+            &out_s,
+        ];
+        let Cmd::Data(args) = Cli::try_parse_from(argv).unwrap().cmd;
+        let err = format!("{:#}", run(args).unwrap_err());
+        assert!(
+            err.contains("nothing_here") && err.contains("motion"),
+            "{err}"
+        );
+        assert!(!err.contains('\n'), "{err}");
+        assert!(!out.exists());
+        // An existing output is refused before anything is read.
+        std::fs::create_dir_all(&out).unwrap();
+        let Cmd::Data(args) = Cli::try_parse_from(argv).unwrap().cmd;
+        let err = format!("{:#}", run(args).unwrap_err());
+        assert!(err.contains("already exists"), "{err}");
+        // An unknown style is a usage error naming it.
+        let argv = [
+            "mathdance",
+            "data",
+            "accompany",
+            "--from",
+            &from_s,
+            "--out",
+            &out_s,
+            "--style",
+            "Salsa",
+        ];
+        let Cmd::Data(args) = Cli::try_parse_from(argv).unwrap().cmd;
+        let err = format!("{:#}", run(args).unwrap_err());
+        assert!(err.contains("Salsa"), "{err}");
     }
 }

@@ -8,10 +8,13 @@
 //!   motion files; a deterministic train/val/test split by clip name; normalisation.
 //! - [`import`]: real motion capture (BVH folders) into the corpus layout, split by
 //!   trial with every subject held out in part, provenance kept.
+//! - [`accompany`]: paired data for real motion capture without music: the clip's own
+//!   beats from its motion, procedural music rendered on them.
 //! - [`random_smooth_motion`]: smooth random motion for tests and benchmarks.
 //!
 //! It never prints and never exits: failures are typed errors.
 
+pub mod accompany;
 pub mod dataset;
 pub mod import;
 mod random;

@@ -9,6 +9,7 @@
 //! - [`beats`]: the offline tracker (a metrical-comb tempo and a dynamic-programming beat
 //!   path) and the online one the live pipeline runs.
 //! - [`genres`]: the FineDance genre list the generator is conditioned on.
+//! - [`signal`]: Gaussian smoothing and local minima (motion beats, shared with BAS).
 //! - [`annotated`]: the trackers scored on annotated recordings ([`beats::scores`]:
 //!   F-measure, CMLt, AMLt, tempo Acc1/Acc2 with mir_eval's definitions).
 //!
@@ -28,3 +29,4 @@ pub mod audio;
 pub mod beats;
 pub mod features;
 pub mod genres;
+pub mod signal;

@@ -23,7 +23,7 @@
 //! between frames t and t + 1 (half a frame late), as in Bailando; not corrected.
 
 use crate::metrics::error::MetricsError;
-use crate::metrics::joints::{check_fps, check_positions, p64, JointPositions};
+use crate::metrics::joints::{check_fps, check_positions, JointPositions};
 
 /// σ of the Gaussian that smooths the speed curve, in frames.
 pub const SMOOTHING_SIGMA_FRAMES: f64 = 5.0;
@@ -33,20 +33,7 @@ pub const ALIGNMENT_SIGMA_FRAMES: f64 = 3.0;
 /// Mean joint displacement per frame step (T − 1 values) of a joint-position sequence.
 pub fn joint_speed(positions: &[JointPositions]) -> Result<Vec<f64>, MetricsError> {
     check_positions("BAS motion positions", positions, 2)?;
-    Ok(positions
-        .windows(2)
-        .map(|w| {
-            let s: f64 = w[0]
-                .iter()
-                .zip(&w[1])
-                .map(|(&a, &b)| {
-                    let (a, b) = (p64(a), p64(b));
-                    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()
-                })
-                .sum();
-            s / w[0].len() as f64
-        })
-        .collect())
+    Ok(retarget::fk::mean_joint_speed(positions))
 }
 
 /// Mean absolute per-channel change per frame step (T − 1 values) of a row-major
@@ -95,41 +82,7 @@ pub fn channel_speed(data: &[f32], channels: usize) -> Result<Vec<f64>, MetricsE
         .collect())
 }
 
-/// Gaussian smoothing as SciPy's `gaussian_filter1d(x, sigma)`: kernel radius
-/// `int(4σ + 0.5)`, normalised weights, 'reflect' boundary (d c b a | a b c d | d c b a).
-pub fn gaussian_smooth(x: &[f64], sigma: f64) -> Vec<f64> {
-    let n = x.len();
-    if n == 0 || sigma.is_nan() || sigma <= 0.0 {
-        return x.to_vec();
-    }
-    let radius = (4.0 * sigma + 0.5) as isize;
-    let weights: Vec<f64> = (-radius..=radius)
-        .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
-        .collect();
-    let total: f64 = weights.iter().sum();
-    let period = 2 * n as isize;
-    let reflect = |i: isize| {
-        let m = i.rem_euclid(period);
-        (if m < n as isize { m } else { period - 1 - m }) as usize
-    };
-    (0..n as isize)
-        .map(|i| {
-            weights
-                .iter()
-                .zip(-radius..=radius)
-                .map(|(w, k)| w * x[reflect(i + k)])
-                .sum::<f64>()
-                / total
-        })
-        .collect()
-}
-
-/// Indices of strict interior local minima (`x[i] < x[i−1]` and `x[i] < x[i+1]`).
-pub fn local_minima(x: &[f64]) -> Vec<usize> {
-    (1..x.len().saturating_sub(1))
-        .filter(|&i| x[i] < x[i - 1] && x[i] < x[i + 1])
-        .collect()
-}
+pub use music::signal::{gaussian_smooth, local_minima};
 
 /// Motion beats (frame indices) of a speed curve: local minima after σ = 5 smoothing.
 pub fn motion_beats(speed: &[f64]) -> Vec<usize> {
@@ -223,24 +176,6 @@ pub fn bas_from_channels(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn gaussian_smooth_preserves_constants_and_mass() {
-        let c = gaussian_smooth(&[2.0; 7], 5.0);
-        assert!(c.iter().all(|v| (v - 2.0).abs() < 1e-12));
-        // An impulse in a long signal spreads with weights summing to 1.
-        let mut x = vec![0.0; 101];
-        x[50] = 1.0;
-        let y = gaussian_smooth(&x, 5.0);
-        assert!((y.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-        assert!((y[50] - 1.0 / (5.0 * (2.0 * std::f64::consts::PI).sqrt())).abs() < 1e-3);
-    }
-
-    #[test]
-    fn endpoints_are_never_minima() {
-        assert_eq!(local_minima(&[0.0, 1.0, 0.5, 1.0, 0.0]), vec![2]);
-        assert!(local_minima(&[1.0, 1.0, 1.0]).is_empty());
-    }
 
     #[test]
     fn alignment_kernel_value() {

@@ -27,7 +27,8 @@ pub use tempo::{
     autocorrelation, detrend, estimate_tempo, TempoEstimate, MAX_BPM, MIN_BPM, PRIOR_BPM,
 };
 pub use tracker::{
-    beat_track, beat_track_bands, f_measure, stronger_half, track_beats, BeatTrack, UPSAMPLE,
+    beat_track, beat_track_bands, f_measure, stronger_half, track_beats, track_beats_with_periods,
+    BeatTrack, UPSAMPLE,
 };
 
 /// Mean delay, in frames, between an onset in the audio and the end of the frame in which

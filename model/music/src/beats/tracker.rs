@@ -51,22 +51,48 @@ fn upsample(x: &[f32], k: usize) -> Vec<f32> {
     out
 }
 
+/// Ellis's dynamic programme of [`track_beats`] with a tempo that may vary through the
+/// clip: `periods[t]` is the expected beat period (in samples of `envelope`) at sample
+/// `t`, so an inter-beat interval ending at `t` costs `TIGHTNESS · ln(Δ / periods[t])²`.
+/// For envelopes other than the music's onset (the kinematic envelope of a dance, whose
+/// tempo drifts as a dancer's does): no onset-lag correction, no upsampling (interpolate
+/// the envelope first if beats must fall between samples). Returns beat positions in
+/// samples of `envelope`, increasing; empty when the lengths differ, a period is not
+/// positive and finite, or the envelope is silent.
+pub fn track_beats_with_periods(envelope: &[f32], periods: &[f32]) -> Vec<f64> {
+    if envelope.is_empty()
+        || periods.len() != envelope.len()
+        || periods.iter().any(|p| !(p.is_finite() && *p >= 1.0))
+        || envelope.iter().any(|e| !e.is_finite())
+        || envelope.iter().all(|&o| o < SILENCE_ONSET)
+    {
+        return Vec::new();
+    }
+    track_dp(envelope, |t| periods[t])
+}
+
 /// The dynamic programme of [`track_beats`] on an envelope at `fps`: beat positions in
 /// samples of `onset`.
 fn track_fine(onset: &[f32], fps: f32, bpm: f32) -> Vec<f64> {
-    let n = onset.len();
     let period = 60.0 * fps / bpm;
+    track_dp(onset, |_| period)
+}
+
+/// The dynamic programme itself, with the expected beat period at each sample.
+fn track_dp(onset: &[f32], period_at: impl Fn(usize) -> f32) -> Vec<f64> {
+    let n = onset.len();
     // Local score: the envelope scaled to unit standard deviation.
     let mean = onset.iter().sum::<f32>() / n as f32;
     let var = onset.iter().map(|o| (o - mean).powi(2)).sum::<f32>() / n as f32;
     let sd = var.sqrt().max(1e-9);
     let local: Vec<f32> = onset.iter().map(|o| o / sd).collect();
 
-    let lo = (period / 2.0).round().max(1.0) as usize;
-    let hi = (2.0 * period).round() as usize;
     let mut cum = vec![0.0f32; n];
     let mut back: Vec<Option<usize>> = vec![None; n];
     for t in 0..n {
+        let period = period_at(t);
+        let lo = (period / 2.0).round().max(1.0) as usize;
+        let hi = (2.0 * period).round() as usize;
         let mut best: Option<(usize, f32)> = None;
         if t >= lo {
             let first = t.saturating_sub(hi);

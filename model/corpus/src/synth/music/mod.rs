@@ -118,6 +118,73 @@ fn step_time(style: &StylePreset, bar_s: f32, beat_s: f32, step: usize) -> f32 {
     t
 }
 
+/// Where the beats of a song fall: a steady tempo (the procedural corpus), or given beat
+/// times that may drift (accompaniment for a dancer, [`synthesize_music_on_grid`]).
+#[derive(Clone, Copy, Debug)]
+enum BeatClock<'a> {
+    /// Beat `k` at `first_beat_s + k · beat_s`.
+    Steady { first_beat_s: f32, beat_s: f32 },
+    /// Beat `k` at `grid[k]`; 4 beats a bar; times between beats interpolated linearly.
+    Grid(&'a [f32]),
+}
+
+impl BeatClock<'_> {
+    /// Start of bar `bar`, s.
+    fn bar_start(&self, bar: usize) -> f32 {
+        match *self {
+            BeatClock::Steady {
+                first_beat_s,
+                beat_s,
+            } => first_beat_s + bar as f32 * (4.0 * beat_s),
+            BeatClock::Grid(g) => grid_at(g, 4.0 * bar as f32),
+        }
+    }
+
+    /// Mean beat length within bar `bar`, s.
+    fn beat_s(&self, bar: usize) -> f32 {
+        match *self {
+            BeatClock::Steady { beat_s, .. } => beat_s,
+            BeatClock::Grid(g) => {
+                (grid_at(g, 4.0 * (bar + 1) as f32) - grid_at(g, 4.0 * bar as f32)) / 4.0
+            }
+        }
+    }
+
+    /// Time of 16th step `step` of bar `bar`, with the style's swing. On a grid the step's
+    /// position in beats is mapped through the beat times, so every note follows the
+    /// beat it belongs to (the grid's tempo changes never shift a note off its beat).
+    fn step(&self, style: &StylePreset, bar: usize, step: usize) -> f32 {
+        match *self {
+            BeatClock::Steady {
+                first_beat_s,
+                beat_s,
+            } => step_time(
+                style,
+                first_beat_s + bar as f32 * (4.0 * beat_s),
+                beat_s,
+                step,
+            ),
+            BeatClock::Grid(g) => {
+                let beats = step_time(style, 0.0, 1.0, step);
+                grid_at(g, 4.0 * bar as f32 + beats)
+            }
+        }
+    }
+}
+
+/// Time at (fractional) beat position `b` of a beat grid: linear between beats,
+/// extrapolated with the first or last interval outside it.
+fn grid_at(grid: &[f32], b: f32) -> f32 {
+    match grid.len() {
+        0 => 0.0,
+        1 => grid[0],
+        n => {
+            let k = (b.floor().max(0.0) as usize).min(n - 2);
+            grid[k] + (b - k as f32) * (grid[k + 1] - grid[k])
+        }
+    }
+}
+
 fn bits(mask: u16) -> impl Iterator<Item = usize> {
     (0..16).filter(move |i| mask & (1 << i) != 0)
 }
@@ -140,16 +207,119 @@ pub fn synthesize_music(
     let tail_s = 1.5;
     let n_bars = (((target_s - first_beat_s - tail_s) / bar_s).floor() as usize).max(4);
     let duration_s = first_beat_s + n_bars as f32 * bar_s + tail_s;
+    let clock = BeatClock::Steady {
+        first_beat_s,
+        beat_s,
+    };
+    render(
+        clip,
+        style,
+        bpm,
+        clock,
+        n_bars,
+        duration_s,
+        None,
+        sample_rate,
+        rng,
+    )
+}
+
+/// Shortest accompaniment [`synthesize_music_on_grid`] renders, in bars.
+pub const MIN_GRID_BARS: usize = 1;
+
+/// Render music in `style` whose beats fall exactly on `grid` (beat times in seconds,
+/// increasing; beat 0 is a downbeat, four beats a bar): the accompaniment of a dance whose
+/// own beats were found ([`crate::accompany`]). Every note is placed by its position in
+/// beats mapped through the grid, so a drifting tempo carries the whole arrangement with
+/// it, with pitch unchanged. The song form (sections of 4 or 8 bars) is drawn as in
+/// [`synthesize_music`]; with `bar_levels` (one value in 0..1 per bar, e.g. how much the
+/// dancer moves in it) each section's energy and kind follow the mean level of its bars
+/// (quiet stretches become breaks, the liveliest choruses) instead of the song form's.
+/// The clip is as many whole bars as the grid holds plus a 1.5 s ring-out; `bpm` is what
+/// the ground truth states as the tempo (the tracked beats' mean rate). `None` when the grid holds
+/// less than [`MIN_GRID_BARS`] bar or is not increasing and finite.
+pub fn synthesize_music_on_grid(
+    clip: &str,
+    style: &StylePreset,
+    bpm: f32,
+    grid: &[f32],
+    bar_levels: Option<&[f32]>,
+    sample_rate: u32,
+    rng: &mut impl Rng,
+) -> Option<MusicClip> {
+    let n_bars = grid.len().saturating_sub(1) / 4;
+    let ok = n_bars >= MIN_GRID_BARS
+        && grid[0].is_finite()
+        && grid[0] >= 0.0
+        && grid.windows(2).all(|w| w[1].is_finite() && w[1] > w[0]);
+    if !ok || !(bpm.is_finite() && bpm > 0.0) {
+        return None;
+    }
+    let grid = &grid[..=4 * n_bars];
+    let duration_s = grid[4 * n_bars] + 1.5;
+    let levels = bar_levels.filter(|l| l.len() >= n_bars);
+    Some(render(
+        clip,
+        style,
+        bpm,
+        BeatClock::Grid(grid),
+        n_bars,
+        duration_s,
+        levels,
+        sample_rate,
+        rng,
+    ))
+}
+
+/// The section kind that fits a section at motion level `level` (0..1), `first` or
+/// `last` in the song.
+fn kind_for_level(level: f32, first: bool, last: bool) -> SectionKind {
+    if level < 0.3 {
+        if first {
+            SectionKind::Intro
+        } else if last {
+            SectionKind::Outro
+        } else {
+            SectionKind::Break
+        }
+    } else if level < 0.7 {
+        SectionKind::Verse
+    } else {
+        SectionKind::Chorus
+    }
+}
+
+/// Everything after the timing is fixed: song form, harmony, drums, bass, chords, lead.
+#[allow(clippy::too_many_arguments)]
+fn render(
+    clip: &str,
+    style: &StylePreset,
+    bpm: f32,
+    clock: BeatClock<'_>,
+    n_bars: usize,
+    duration_s: f32,
+    bar_levels: Option<&[f32]>,
+    sample_rate: u32,
+    rng: &mut impl Rng,
+) -> MusicClip {
     let len = (duration_s * sample_rate as f32).ceil() as usize;
 
     // Song form and energies.
     let plan = plan_sections(n_bars, rng);
+    let n_sections = plan.len();
     let mut sections = Vec::with_capacity(plan.len());
     let mut bar = 0usize;
     let mut choruses = 0;
-    for (kind, bars) in plan {
-        let mut level = kind.level() + rng.random_range(-0.08..0.08f32);
-        if kind == SectionKind::Chorus {
+    for (i, (kind, bars)) in plan.into_iter().enumerate() {
+        let jitter = rng.random_range(-0.08..0.08f32);
+        let (kind, mut level) = match bar_levels {
+            Some(levels) => {
+                let l = levels[bar..bar + bars].iter().sum::<f32>() / bars as f32;
+                (kind_for_level(l, i == 0, i + 1 == n_sections), l)
+            }
+            None => (kind, kind.level() + jitter),
+        };
+        if kind == SectionKind::Chorus && bar_levels.is_none() {
             level += 0.04 * choruses as f32;
             choruses += 1;
         }
@@ -158,19 +328,24 @@ pub fn synthesize_music(
             kind,
             first_bar: bar,
             bars,
-            start_s: first_beat_s + bar as f32 * bar_s,
-            end_s: first_beat_s + (bar + bars) as f32 * bar_s,
+            start_s: clock.bar_start(bar),
+            end_s: clock.bar_start(bar + bars),
             energy,
         });
         bar += bars;
     }
 
-    let beat_times_s: Vec<f32> = (0..=n_bars * 4)
-        .map(|k| first_beat_s + k as f32 * beat_s)
-        .collect();
-    let bar_starts_s: Vec<f32> = (0..=n_bars)
-        .map(|b| first_beat_s + b as f32 * bar_s)
-        .collect();
+    let beat_times_s: Vec<f32> = match clock {
+        BeatClock::Steady {
+            first_beat_s,
+            beat_s,
+        } => (0..=n_bars * 4)
+            .map(|k| first_beat_s + k as f32 * beat_s)
+            .collect(),
+        BeatClock::Grid(g) => g[..=n_bars * 4].to_vec(),
+    };
+    let bar_starts_s: Vec<f32> = (0..=n_bars).map(|b| clock.bar_start(b)).collect();
+    let first_beat_s = beat_times_s[0];
 
     // Harmony.
     let tonic = rng.random_range(38..=45); // D2..A2 for the bass
@@ -211,7 +386,8 @@ pub fn synthesize_music(
         }
         for b in 0..sec.bars {
             let bar_index = sec.first_bar + b;
-            let t_bar = first_beat_s + bar_index as f32 * bar_s;
+            let beat_s = clock.beat_s(bar_index);
+            let bar_s = 4.0 * beat_s;
             let last_bar = b + 1 == sec.bars;
             let mut pat = drums::thin(pattern, e);
             if sec.kind == SectionKind::Break {
@@ -222,7 +398,7 @@ pub fn synthesize_music(
                 pat = drums::with_fill(pat);
             }
             for s in bits(pat.kick) {
-                let t = step_time(style, t_bar, beat_s, s);
+                let t = clock.step(style, bar_index, s);
                 let accent = if s % 4 == 0 { 1.0 } else { 0.8 };
                 if folk {
                     canvas.tom(t, 0.9 * drum_gain * accent, 70.0);
@@ -231,7 +407,7 @@ pub fn synthesize_music(
                 }
             }
             for s in bits(pat.snare) {
-                let t = step_time(style, t_bar, beat_s, s);
+                let t = clock.step(style, bar_index, s);
                 let ghost = if s % 4 == 0 { 1.0 } else { 0.45 };
                 if folk {
                     canvas.tom(t, 0.5 * drum_gain * ghost, 180.0);
@@ -243,7 +419,7 @@ pub fn synthesize_music(
             }
             for s in bits(pat.hat) {
                 let jitter = rng.random_range(-0.003..0.003f32);
-                let t = step_time(style, t_bar, beat_s, s) + jitter;
+                let t = clock.step(style, bar_index, s) + jitter;
                 let accent = if s % 4 == 0 { 1.0 } else { 0.7 };
                 if folk {
                     canvas.woodblock(t, 0.35 * drum_gain * accent, 900.0);
@@ -259,7 +435,7 @@ pub fn synthesize_music(
                 }
             }
             for s in bits(pat.open_hat) {
-                let t = step_time(style, t_bar, beat_s, s);
+                let t = clock.step(style, bar_index, s);
                 canvas.hat(t, 0.25 * drum_gain, true, &mut noise);
             }
 
@@ -280,7 +456,7 @@ pub fn synthesize_music(
                         1 => root + 7,
                         _ => root,
                     };
-                    let t = step_time(style, t_bar, beat_s, s);
+                    let t = clock.step(style, bar_index, s);
                     canvas.bass(
                         t,
                         hold.min(beat_s),
@@ -307,7 +483,7 @@ pub fn synthesize_music(
                 ChordTimbre::Zither => Vec::new(),
             };
             for (s, hold) in hits {
-                let t = step_time(style, t_bar, beat_s, s);
+                let t = clock.step(style, bar_index, s);
                 for &n in &chord {
                     canvas.chord_tone(t, hold, n, chord_gain, style.chords, &mut noise);
                 }
@@ -316,7 +492,7 @@ pub fn synthesize_music(
                 // Arpeggiated 8ths over the chord.
                 for k in 0..8usize {
                     let n = chord[k % 3] + if k >= 3 && k % 3 == 0 { 12 } else { 0 };
-                    let t = step_time(style, t_bar, beat_s, 2 * k);
+                    let t = clock.step(style, bar_index, 2 * k);
                     canvas.chord_tone(
                         t,
                         beat_s * 0.5,
@@ -332,7 +508,7 @@ pub fn synthesize_music(
                 let lead_tonic = tonic + 24;
                 for slot in 0..8usize {
                     if let Some(d) = motif[(b % 2) * 8 + slot] {
-                        let t = step_time(style, t_bar, beat_s, 2 * slot);
+                        let t = clock.step(style, bar_index, 2 * slot);
                         let note = degree_note(style.scale, lead_tonic, d - 7);
                         canvas.lead(
                             t,
@@ -348,7 +524,8 @@ pub fn synthesize_music(
         }
     }
     // Final downbeat: kick and chord ring out in the tail.
-    let t_end = first_beat_s + n_bars as f32 * bar_s;
+    let t_end = clock.bar_start(n_bars);
+    let beat_s = clock.beat_s(n_bars.saturating_sub(1));
     if folk {
         canvas.gong(t_end, 0.4);
         canvas.tom(t_end, 0.6, 70.0);
