@@ -286,6 +286,23 @@ fn the_corpus_keeps_split_and_provenance_and_is_deterministic() {
         .contains("test licence"));
 }
 
+/// A T×147 f32 `.npy` of `data` (any values, any length), written by hand.
+fn write_raw_npy(path: &Path, data: &[f32]) {
+    let header = format!(
+        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, 147), }}",
+        data.len() / 147
+    );
+    let pad = 64 - (10 + header.len() + 1) % 64;
+    let h = format!("{header}{}\n", " ".repeat(pad));
+    let mut npy = b"\x93NUMPY\x01\x00".to_vec();
+    npy.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    npy.extend_from_slice(h.as_bytes());
+    for x in data {
+        npy.extend_from_slice(&x.to_le_bytes());
+    }
+    std::fs::write(path, npy).unwrap();
+}
+
 /// One error line (the error and its causes).
 fn line(e: &dyn std::error::Error) -> String {
     retarget::error::one_line(e)
@@ -318,27 +335,40 @@ fn bad_input_is_one_error_naming_the_file_and_writes_nothing() {
     // A zero-length clip.
     let from = imported_corpus(dir.path());
     let zero = from.join("motion").join("60_60_01.npy");
-    let header = "{'descr': '<f4', 'fortran_order': False, 'shape': (0, 147), }";
-    let mut npy = b"\x93NUMPY\x01\x00".to_vec();
-    let pad = 64 - (10 + header.len() + 1) % 64;
-    let h = format!("{header}{}\n", " ".repeat(pad));
-    npy.extend_from_slice(&(h.len() as u16).to_le_bytes());
-    npy.extend_from_slice(h.as_bytes());
     let good = std::fs::read(&zero).unwrap();
-    std::fs::write(&zero, &npy).unwrap();
+    write_raw_npy(&zero, &[]);
     let e = accompany_corpus(&from, &out, &opts, |_, _| {}).unwrap_err();
     assert!(line(&e).contains("60_60_01.npy"), "{}", line(&e));
     assert!(!out.exists());
     no_leftovers(dir.path());
-    // A clip too short to hold a tempo names its file too.
+    // A clip too short to hold a tempo is kept, without music, and says why.
     let short = retarget::Motion::rest(30.0, 40, glam::Vec3::ZERO).unwrap();
     retarget::motion_io::write_npy(&zero, &short).unwrap();
+    let r = accompany_corpus(&from, &out, &opts, |_, _| {}).unwrap();
+    assert!(r.unaccompanied["60_60_01"].1.contains("too short"), "{r:?}");
+    assert_eq!(r.clips.len(), 5);
+    assert!(out.join("motion/60_60_01.npy").is_file());
+    assert!(!out.join("music/60_60_01.wav").exists());
+    let manifest = json(&out.join("corpus.json"));
+    let entry = manifest["clips"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "60_60_01")
+        .unwrap();
+    assert!(entry["unaccompanied"]
+        .as_str()
+        .unwrap()
+        .contains("too short"));
+    std::fs::remove_dir_all(&out).unwrap();
+    // A NaN in the motion is an error naming the file.
+    let mut data = short.data().to_vec();
+    data.extend(std::iter::repeat_n(0.0, 147 * 100));
+    data[147 * 50 + 3] = f32::NAN;
+    std::fs::write(&zero, b"").unwrap();
+    write_raw_npy(&zero, &data);
     let e = accompany_corpus(&from, &out, &opts, |_, _| {}).unwrap_err();
-    assert!(
-        line(&e).contains("60_60_01.npy") && line(&e).contains("too short"),
-        "{}",
-        line(&e)
-    );
+    assert!(line(&e).contains("60_60_01.npy"), "{}", line(&e));
     assert!(!out.exists());
     no_leftovers(dir.path());
     std::fs::write(&zero, good).unwrap();

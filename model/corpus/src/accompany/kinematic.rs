@@ -98,8 +98,9 @@ pub enum BeatError {
     NoPulse,
 }
 
-/// Shortest clip whose beats are sought, s (two beats at 60 BPM plus room).
-pub const MIN_CLIP_S: f32 = 4.0;
+/// Shortest clip whose beats are sought, s: a bar at 80 BPM (the comb needs two
+/// seconds; CMU's shortest ballet take is 3.6 s).
+pub const MIN_CLIP_S: f32 = 3.0;
 
 /// The kinematic envelope of `motion` (one value per frame step, 0..1, peaks where the
 /// body slows to rest) and the raw mean joint speed it came from (m per frame).

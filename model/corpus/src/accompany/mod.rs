@@ -30,6 +30,11 @@
 //!   between the clip's 10th and 90th percentile bars; sections follow it.
 //! - **Seed.** Clip `name` draws from ChaCha8 (`seed`, stream FNV-1a(`name`)): its
 //!   music depends only on the seed, its name and its motion.
+//! - **Clips without music.** A clip shorter than [`kinematic::MIN_CLIP_S`] or whose
+//!   body never moves has no beat to follow: its motion is copied, it gets no music, and
+//!   `corpus.json` says why (`unaccompanied`); training skips clips without music. A clip
+//!   of fewer than [`crate::import::MIN_CLIP_FRAMES`] frames (a zero-length file), an
+//!   unreadable one or one with NaN is bad input: an error naming the file.
 //! - Written into a temporary folder beside the output and renamed at the end; an
 //!   existing output is refused.
 
@@ -115,6 +120,14 @@ pub enum AccompanyError {
     /// Writing music failed (the error names the file).
     #[error(transparent)]
     Synth(#[from] SynthError),
+    /// A clip holds (almost) no frames.
+    #[error("{}: {frames} frames; an imported clip has at least {}", path.display(), crate::import::MIN_CLIP_FRAMES)]
+    Empty {
+        /// The motion file.
+        path: PathBuf,
+        /// Frames it holds.
+        frames: usize,
+    },
     /// The output exists already.
     #[error("{}: already exists; choose a new folder (an accompaniment never overwrites)", path.display())]
     OutputExists {
@@ -190,6 +203,8 @@ pub struct AccompaniedClip {
 pub struct AccompanyReport {
     /// Clip name → its split and accompaniment, sorted by name.
     pub clips: BTreeMap<String, (String, Accompaniment)>,
+    /// Clip name → its split and why it has no music (motion copied all the same).
+    pub unaccompanied: BTreeMap<String, (String, String)>,
     /// Total music length, s.
     pub music_s: f64,
 }
@@ -432,11 +447,32 @@ pub fn accompany_corpus(
     let total = input.motion.len();
     for (i, (name, path)) in input.motion.iter().enumerate() {
         let motion = read_npy(path)?;
-        let clip = accompany_clip(name, &motion, opts).map_err(|source| AccompanyError::Beats {
-            path: path.clone(),
-            source,
-        })?;
+        if motion.num_frames() < crate::import::MIN_CLIP_FRAMES {
+            return Err(AccompanyError::Empty {
+                path: path.clone(),
+                frames: motion.num_frames(),
+            });
+        }
+        let split = input.splits.get(name).cloned().unwrap_or_default();
         let dst = dirs[0].join(format!("{name}.npy"));
+        let clip = match accompany_clip(name, &motion, opts) {
+            Ok(clip) => clip,
+            Err(source @ BeatError::NonFinite { .. }) => {
+                return Err(AccompanyError::Beats {
+                    path: path.clone(),
+                    source,
+                })
+            }
+            Err(why) => {
+                tracing::warn!(clip = %name, "no music: {why}");
+                std::fs::copy(path, &dst).map_err(io(&dst))?;
+                report
+                    .unaccompanied
+                    .insert(name.clone(), (split, why.to_string()));
+                progress(i + 1, total);
+                continue;
+            }
+        };
         std::fs::copy(path, &dst).map_err(io(&dst))?;
         write_wav(
             &dirs[1].join(format!("{name}.wav")),
@@ -453,7 +489,6 @@ pub fn accompany_corpus(
             style = %clip.record.style,
             "accompanied"
         );
-        let split = input.splits.get(name).cloned().unwrap_or_default();
         report.clips.insert(name.clone(), (split, clip.record));
         progress(i + 1, total);
     }
@@ -462,15 +497,18 @@ pub fn accompany_corpus(
     if let Some(serde_json::Value::Array(clips)) = manifest.get_mut("clips") {
         for c in clips.iter_mut() {
             let name = c.get("name").and_then(|n| n.as_str()).map(str::to_string);
-            if let (Some(obj), Some((_, rec))) = (
-                c.as_object_mut(),
-                name.as_deref().and_then(|n| report.clips.get(n)),
-            ) {
+            let Some((obj, name)) = c.as_object_mut().zip(name) else {
+                continue;
+            };
+            if let Some((_, rec)) = report.clips.get(&name) {
                 let value = serde_json::to_value(rec).map_err(|source| AccompanyError::Json {
                     path: out.join("corpus.json"),
                     source,
                 })?;
                 obj.insert("accompaniment".into(), value);
+            } else if let Some((_, why)) = report.unaccompanied.get(&name) {
+                obj.insert("accompaniment".into(), serde_json::Value::Null);
+                obj.insert("unaccompanied".into(), why.clone().into());
             }
         }
     }
@@ -530,8 +568,9 @@ rendered on exactly those beats, its sections as loud as the dancer is lively. \
 `beats/<clip>.json` is the music's ground truth (the grid, bars, sections), \
 `corpus.json` the import's provenance plus how each clip's music was made, \
 `splits.json` the import's split, `genres.json` the style each clip's music is in.\n\n\
-- {n} clips, {mins:.1} minutes of music, {weak} with a weak pulse (steady grid at the \
-comb's tempo, calm style).\n\
+- {n} clips with music, {mins:.1} minutes of it, {weak} with a weak pulse (steady grid \
+at the comb's tempo, calm style); {u} clips without music (too short or still; \
+`corpus.json` says why).\n\
 - The dancers did not hear this music: the pairing teaches timing that fits the dance, \
 not the dancers' own musical choices.\n",
         source = field("source"),
@@ -539,6 +578,7 @@ not the dancers' own musical choices.\n",
         seed = opts.seed,
         v = ACCOMPANY_VERSION,
         n = r.clips.len(),
+        u = r.unaccompanied.len(),
         mins = r.music_s / 60.0,
     )
 }
