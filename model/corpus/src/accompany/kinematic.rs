@@ -149,7 +149,7 @@ pub fn find_motion_beats(motion: &Motion) -> Result<MotionBeats, BeatError> {
     }
     let (env, _) = kinematic_envelope(motion);
     let est = estimate_tempo(&env, fps);
-    if !(est.bpm > 0.0) {
+    if est.bpm.is_nan() || est.bpm <= 0.0 {
         return Err(BeatError::NoPulse);
     }
     let pulse = if est.confidence >= WEAK_PULSE {

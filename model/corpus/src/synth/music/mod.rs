@@ -252,7 +252,7 @@ pub fn synthesize_music_on_grid(
         && grid[0].is_finite()
         && grid[0] >= 0.0
         && grid.windows(2).all(|w| w[1].is_finite() && w[1] > w[0]);
-    if !ok || !(bpm.is_finite() && bpm > 0.0) {
+    if !(ok && bpm.is_finite() && bpm > 0.0) {
         return None;
     }
     let grid = &grid[..=4 * n_bars];
