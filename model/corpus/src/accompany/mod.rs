@@ -159,15 +159,15 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> AccompanyError + '_ {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Accompaniment {
     /// Median tempo of the beat grid, BPM (what `beats/<clip>.json` states as `bpm`).
-    pub tempo_bpm: f32,
+    pub tempo_bpm: f64,
     /// Slowest local tempo (8-beat spans), BPM.
-    pub tempo_min_bpm: f32,
+    pub tempo_min_bpm: f64,
     /// Fastest local tempo (8-beat spans), BPM.
-    pub tempo_max_bpm: f32,
+    pub tempo_max_bpm: f64,
     /// The comb's tempo for the whole clip, BPM.
-    pub clip_tempo_bpm: f32,
+    pub clip_tempo_bpm: f64,
     /// How periodic the motion is, 0..1 (the comb's confidence).
-    pub periodicity: f32,
+    pub periodicity: f64,
     /// Clear or weak pulse.
     pub pulse: Pulse,
     /// Beats the tracker placed in the motion.
@@ -185,7 +185,7 @@ pub struct Accompaniment {
     /// The clip's random stream (FNV-1a of its name).
     pub stream: u64,
     /// Music length, s (the motion's plus the ring-out).
-    pub music_s: f32,
+    pub music_s: f64,
 }
 
 /// One clip accompanied in memory: the beats found, the music made, and the record.
@@ -303,12 +303,14 @@ pub fn accompany_clip(
         &mut rng,
     )
     .ok_or(BeatError::NoPulse)?;
+    // Rounded so that the manifest states what was measured, not float noise.
+    let round = |x: f32, per_unit: f64| (f64::from(x) * per_unit).round() / per_unit;
     let record = Accompaniment {
-        tempo_bpm: bpm,
-        tempo_min_bpm: beats.bpm_range.0,
-        tempo_max_bpm: beats.bpm_range.1,
-        clip_tempo_bpm: beats.clip_bpm,
-        periodicity: beats.periodicity,
+        tempo_bpm: round(bpm, 10.0),
+        tempo_min_bpm: round(beats.bpm_range.0, 10.0),
+        tempo_max_bpm: round(beats.bpm_range.1, 10.0),
+        clip_tempo_bpm: round(beats.clip_bpm, 10.0),
+        periodicity: round(beats.periodicity, 1000.0),
         pulse: beats.pulse,
         beats_tracked: beats.tracked_s.len(),
         beats: music
@@ -322,7 +324,7 @@ pub fn accompany_clip(
         genre: preset.genre,
         seed: opts.seed,
         stream,
-        music_s: music.truth.duration_s,
+        music_s: round(music.truth.duration_s, 1000.0),
     };
     Ok(AccompaniedClip {
         beats,
@@ -481,7 +483,7 @@ pub fn accompany_corpus(
         )?;
         write_json(&dirs[2].join(format!("{name}.json")), &clip.music.truth)?;
         genres.insert(name, clip.record.style.clone());
-        report.music_s += f64::from(clip.record.music_s);
+        report.music_s += clip.record.music_s;
         tracing::info!(
             clip = %name,
             bpm = clip.record.tempo_bpm,
