@@ -152,8 +152,7 @@ fn the_music_is_made_on_the_motion_beats() {
     };
     let frames = music::features::extract_frames(&audio).unwrap();
     let heard = music::features::beat_track_frames(&frames);
-    let in_clip: Vec<f64> = grid.clone();
-    let f = f_measure(&in_clip, &heard.beats_s, 0.07);
+    let f = f_measure(grid, &heard.beats_s, 0.07);
     eprintln!(
         "tracked in the audio: {:.1} BPM (grid {:.1}), F {f:.2}",
         heard.tempo_bpm, acc.record.tempo_bpm
@@ -222,7 +221,7 @@ fn the_corpus_keeps_split_and_provenance_and_is_deterministic() {
     let (ta, tb) = (read_tree(&a), read_tree(&b));
     let differing: Vec<&String> = ta
         .keys()
-        .filter(|k| ta.get(*k) != tb.get(*k) && k.as_str() != "corpus.json")
+        .filter(|k| ta.get(*k) != tb.get(*k))
         .collect();
     assert!(differing.is_empty(), "{differing:?}");
     let c = dir.path().join("c");
