@@ -43,10 +43,10 @@ struct AccompanyArgs {
     /// Audio sample rate, Hz.
     #[arg(long, default_value_t = 22_050)]
     sample_rate: u32,
-    /// One genre's style for every clip (a name of the 16 genres) instead of choosing by
-    /// tempo.
-    #[arg(long)]
-    style: Option<String>,
+    /// A genre (one of the 16) whose style accompanies every clip, or SUBJECT=GENRE for
+    /// the clips of one subject (repeatable); clips not named are styled by tempo.
+    #[arg(long, value_name = "[SUBJECT=]GENRE")]
+    style: Vec<String>,
 }
 
 /// `data import` options.
@@ -105,15 +105,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 fn accompany(a: AccompanyArgs) -> anyhow::Result<()> {
     let started = Instant::now();
-    let style = match a.style.as_deref() {
-        None => None,
-        Some(name) => Some(music::genres::genre_id(name).with_context(|| {
+    let genre = |name: &str| {
+        music::genres::genre_id(name).with_context(|| {
             format!(
                 "--style {name}: not one of the 16 genres ({})",
                 music::genres::GENRES.join(", ")
             )
-        })?),
+        })
     };
+    let mut style = None;
+    let mut subject_styles = std::collections::BTreeMap::new();
+    for s in &a.style {
+        match s.split_once('=') {
+            Some((subject, name)) => {
+                subject_styles.insert(subject.to_string(), genre(name)?);
+            }
+            None => style = Some(genre(s)?),
+        }
+    }
     anyhow::ensure!(
         (8_000..=96_000).contains(&a.sample_rate),
         "--sample-rate {}: must be 8000..=96000 Hz",
@@ -123,6 +132,7 @@ fn accompany(a: AccompanyArgs) -> anyhow::Result<()> {
         seed: a.seed,
         sample_rate: a.sample_rate,
         style,
+        subject_styles,
     };
     let report = corpus::accompany::accompany_corpus(&a.from, &a.out, &opts, |done, total| {
         tracing::info!(

@@ -219,10 +219,7 @@ fn the_corpus_keeps_split_and_provenance_and_is_deterministic() {
     let b = dir.path().join("b");
     accompany_corpus(&from, &b, &AccompanyOptions::new(5), |_, _| {}).unwrap();
     let (ta, tb) = (read_tree(&a), read_tree(&b));
-    let differing: Vec<&String> = ta
-        .keys()
-        .filter(|k| ta.get(*k) != tb.get(*k))
-        .collect();
+    let differing: Vec<&String> = ta.keys().filter(|k| ta.get(*k) != tb.get(*k)).collect();
     assert!(differing.is_empty(), "{differing:?}");
     let c = dir.path().join("c");
     accompany_corpus(&from, &c, &AccompanyOptions::new(6), |_, _| {}).unwrap();
@@ -283,6 +280,19 @@ fn the_corpus_keeps_split_and_provenance_and_is_deterministic() {
     assert!(std::fs::read_to_string(a.join("README.md"))
         .unwrap()
         .contains("test licence"));
+    // A style per subject labels that subject's clips, and only those.
+    let d = dir.path().join("d");
+    let mut opts = AccompanyOptions::new(5);
+    opts.subject_styles.insert("61".into(), 10);
+    accompany_corpus(&from, &d, &opts, |_, _| {}).unwrap();
+    let genres = json(&d.join("genres.json"));
+    for (clip, g) in genres.as_object().unwrap() {
+        if clip.starts_with("61_") {
+            assert_eq!(g, "Dai", "{clip}");
+        } else {
+            assert_eq!(g, &json(&a.join("genres.json"))[clip], "{clip}");
+        }
+    }
 }
 
 /// A T×147 f32 `.npy` of `data` (any values, any length), written by hand.

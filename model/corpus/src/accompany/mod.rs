@@ -25,7 +25,8 @@
 //!   range is nearest. A weak-pulse clip draws from the calm presets (Chinese
 //!   classical, Dai, Choreography). No preset is Latin: salsa at ~170 BPM gets Uighur's
 //!   (120–180 BPM, frame drums and woodblocks, plucked lead), the only one that fast.
-//!   [`AccompanyOptions::style`] forces one genre's preset for every clip.
+//!   [`AccompanyOptions::style`] forces one genre's preset for every clip,
+//!   [`AccompanyOptions::subject_styles`] one per subject.
 //! - **Energy.** Each bar's level is the dancer's mean joint speed in it, ranked
 //!   between the clip's 10th and 90th percentile bars; sections follow it.
 //! - **Seed.** Clip `name` draws from ChaCha8 (`seed`, stream FNV-1a(`name`)): its
@@ -64,7 +65,7 @@ pub const ACCOMPANY_VERSION: u32 = 1;
 pub const CALM_GENRES: [u8; 3] = [9, 10, 12];
 
 /// How to accompany.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct AccompanyOptions {
     /// Seed of every clip's style choice and music.
     pub seed: u64,
@@ -72,6 +73,10 @@ pub struct AccompanyOptions {
     pub sample_rate: u32,
     /// Use this genre's style preset for every clip instead of choosing by tempo.
     pub style: Option<u8>,
+    /// Subject (the import's `subject` of a clip) → the genre whose preset its clips are
+    /// accompanied in; before [`AccompanyOptions::style`]. One label per subject keeps
+    /// the generator's genre conditioning consistent for one dancer's style.
+    pub subject_styles: BTreeMap<String, u8>,
 }
 
 impl AccompanyOptions {
@@ -81,6 +86,7 @@ impl AccompanyOptions {
             seed,
             sample_rate: 22_050,
             style: None,
+            subject_styles: BTreeMap::new(),
         }
     }
 }
@@ -339,6 +345,8 @@ struct Input {
     motion: BTreeMap<String, PathBuf>,
     /// Clip name → split name.
     splits: BTreeMap<String, String>,
+    /// Clip name → its subject, as the manifest lists it.
+    subjects: BTreeMap<String, String>,
     /// `corpus.json` as read.
     manifest: serde_json::Map<String, serde_json::Value>,
 }
@@ -397,9 +405,21 @@ fn read_input(from: &Path) -> Result<Input, AccompanyError> {
             return Err(layout(&manifest_path, format!("clip {name}: not listed")));
         }
     }
+    let subjects = manifest
+        .get("clips")
+        .and_then(|c| c.as_array())
+        .into_iter()
+        .flatten()
+        .filter_map(|c| {
+            let name = c.get("name")?.as_str()?;
+            let subject = c.get("subject")?.as_str()?;
+            Some((name.to_string(), subject.to_string()))
+        })
+        .collect();
     Ok(Input {
         motion,
         splits,
+        subjects,
         manifest,
     })
 }
@@ -425,7 +445,7 @@ pub fn accompany_corpus(
             path: out.to_path_buf(),
         });
     }
-    if let Some(g) = opts.style {
+    for &g in opts.style.iter().chain(opts.subject_styles.values()) {
         if style::style(g).is_none() {
             return Err(AccompanyError::UnknownStyle(g));
         }
@@ -457,7 +477,17 @@ pub fn accompany_corpus(
         }
         let split = input.splits.get(name).cloned().unwrap_or_default();
         let dst = dirs[0].join(format!("{name}.npy"));
-        let clip = match accompany_clip(name, &motion, opts) {
+        let forced = input
+            .subjects
+            .get(name)
+            .and_then(|s| opts.subject_styles.get(s))
+            .copied()
+            .or(opts.style);
+        let clip_opts = AccompanyOptions {
+            style: forced,
+            ..opts.clone()
+        };
+        let clip = match accompany_clip(name, &motion, &clip_opts) {
             Ok(clip) => clip,
             Err(source @ BeatError::NonFinite { .. }) => {
                 return Err(AccompanyError::Beats {
@@ -523,6 +553,11 @@ pub fn accompany_corpus(
             "seed": opts.seed,
             "sample_rate": opts.sample_rate,
             "forced_style": opts.style.and_then(genre_name),
+            "subject_styles": opts
+                .subject_styles
+                .iter()
+                .map(|(k, &g)| (k.clone(), genre_name(g).unwrap_or("unknown")))
+                .collect::<BTreeMap<_, _>>(),
             "from": from.display().to_string(),
         }),
     );
