@@ -388,6 +388,15 @@ fn bad_input_is_one_error_naming_the_file_and_writes_nothing() {
     let e = accompany_corpus(&from, &out, &opts, |_, _| {}).unwrap_err();
     assert!(line(&e).contains("splits.json"), "{}", line(&e));
     std::fs::write(&splits, text).unwrap();
+    // A style for a subject the corpus does not hold is refused, naming the manifest.
+    let mut typo = AccompanyOptions::new(0);
+    typo.subject_styles.insert("6O".into(), 14);
+    let e = accompany_corpus(&from, &out, &typo, |_, _| {}).unwrap_err();
+    assert!(
+        line(&e).contains("corpus.json") && line(&e).contains("6O"),
+        "{}",
+        line(&e)
+    );
     // An existing output is refused.
     std::fs::create_dir_all(&out).unwrap();
     let e = accompany_corpus(&from, &out, &opts, |_, _| {}).unwrap_err();

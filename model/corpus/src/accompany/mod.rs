@@ -451,6 +451,16 @@ pub fn accompany_corpus(
         }
     }
     let input = read_input(from)?;
+    if let Some(missing) = opts
+        .subject_styles
+        .keys()
+        .find(|s| !input.subjects.values().any(|x| x == *s))
+    {
+        return Err(layout(
+            &from.join("corpus.json"),
+            format!("subject `{missing}` (given a style) has no clip here"),
+        ));
+    }
     let parent = out
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
