@@ -3,7 +3,7 @@
 //! committed here). It goes through the same paths a user's BVH would: BVH import, the
 //! default tokenizer's reconstruction, retargeting onto humanoid20.
 
-use mathdance_e2e::{mathdance, registry_file};
+use mathdance_e2e::{mathdance, registry_file, repo_root};
 
 fn mocap_bvh() -> std::path::PathBuf {
     registry_file("bvh_anim", "data/test_mocapbank.bvh").expect(
@@ -75,4 +75,36 @@ fn real_mocap_retargets_onto_humanoid20_within_limits() {
         rows += 1;
     }
     assert!(rows >= 450, "only {rows} frames retargeted");
+}
+
+/// The pose error (pelvis aligned) and world error of `eval tokenizer` on one clip.
+fn tokenizer_errors(model: Option<&std::path::Path>, motion: &std::path::Path) -> (f64, f64) {
+    let mut args = vec!["eval".to_string(), "tokenizer".into(), "--motion".into()];
+    args.push(motion.to_string_lossy().into_owned());
+    if let Some(m) = model {
+        args.push("--model".into());
+        args.push(m.to_string_lossy().into_owned());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let v: serde_json::Value = serde_json::from_str(&run_ok(&args)).expect("eval prints JSON");
+    let pelvis = v["mpjpe_pelvis_mm"].as_f64().expect("mpjpe_pelvis_mm");
+    let world = v["mpjpe_mm"].as_f64().expect("mpjpe_mm");
+    (pelvis, world)
+}
+
+#[test]
+fn the_velocity_coded_candidate_codes_real_salsa_poses_better_than_the_shipped_tokenizer() {
+    // 2.5 s of a CMU salsa take held out of the candidate's training (tests/data/README.md).
+    let excerpt = repo_root().join("tests/data/cmu_60_02_excerpt.bvh");
+    let candidate = repo_root().join("model/weights/candidates/tokenizer-velocity-cmu");
+    let (shipped_pose, _) = tokenizer_errors(None, &excerpt);
+    let (pose, world) = tokenizer_errors(Some(&candidate), &excerpt);
+    eprintln!("CMU excerpt: candidate {pose:.1} mm pose / {world:.1} mm world, shipped {shipped_pose:.1} mm pose");
+    // Measured (model/weights/README.md): 205 mm against the shipped 290 mm.
+    assert!(pose < 250.0, "candidate pose error {pose:.1} mm");
+    assert!(
+        pose + 50.0 < shipped_pose,
+        "{pose:.1} vs shipped {shipped_pose:.1} mm"
+    );
+    assert!(world < 400.0, "candidate world error {world:.1} mm");
 }
