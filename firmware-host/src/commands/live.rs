@@ -245,6 +245,15 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "loop_end": r.end.to_string(),
         "latency_ms": { "p50": ms(0.5), "p99": ms(0.99), "max": live.latency.max_s() * 1e3,
                         "tokens": live.latency.count() },
+        // The device's own input latency (compensated on the live clock, not part of
+        // latency_ms, which is processing only); null for files and simulated inputs.
+        "input_latency_ms": (live.input_latency.count() > 0).then(|| serde_json::json!({
+            "median": live.input_latency.quantile(0.5).map(|s| s * 1e3),
+            "last": live.input_latency_last_s.map(|s| s * 1e3),
+            "max": live.input_latency.max_s() * 1e3,
+            "reads": live.input_latency.count(),
+            "clamped": live.input_latency_clamped,
+        })),
         "delay_s": live.delay_s,
         "beats_tracked": live.beats,
         "warp": { "snapped": live.warp.snapped, "unsnapped": live.warp.unsnapped,
@@ -296,8 +305,12 @@ fn status_message(p: &ShowProgress, c: &LiveCounters) -> String {
         _ => "resting",
     };
     let err = driver::status::tracking_error_text(&p.stats);
+    let input = match c.input_latency_us.load(Ordering::Relaxed) {
+        driver::live::NO_INPUT_LATENCY => String::new(),
+        us => format!("  in {:.1} ms", us as f64 / 1e3),
+    };
     format!(
-        "{:7.1} s  {}  {state}  tokens {}  late {}  {err}  faults {}",
+        "{:7.1} s  {}  {state}  tokens {}  late {}  {err}  faults {}{input}",
         p.clock_s,
         if tempo > 0.0 {
             format!("{tempo:5.1} BPM")

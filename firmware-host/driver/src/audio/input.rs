@@ -1,6 +1,7 @@
 //! A live input device through cpal, decoupled from the reader by an SPSC ring buffer.
 
 use super::devices::device_name;
+use super::latency::LatencyCell;
 use super::{find_device, AudioSource, AudioSourceError};
 use cpal::traits::{DeviceTrait, StreamTrait};
 use ringbuf::traits::{Consumer, Producer, Split};
@@ -20,6 +21,7 @@ pub struct CpalInput {
     scratch: Vec<f32>,
     overruns: Arc<AtomicU64>,
     captured: Arc<AtomicU64>,
+    latency: Arc<LatencyCell>,
     failed: Arc<AtomicBool>,
     // Kept alive: dropping the stream stops capture.
     _stream: cpal::Stream,
@@ -31,13 +33,28 @@ struct Capture {
     overruns: Arc<AtomicU64>,
     /// Frames delivered by the device so far (kept or dropped): the audio clock.
     captured: Arc<AtomicU64>,
+    /// The device's input latency as of the latest callback.
+    latency: Arc<LatencyCell>,
+    sample_rate: u32,
 }
 
 impl Capture {
     /// The audio callback's whole job (real-time path: no allocation, no lock, no
     /// syscall): average each frame's channels and push the result; count what does not
-    /// fit.
-    fn push<T: Copy>(&mut self, data: &[T], to_f32: impl Fn(T) -> f32) {
+    /// fit; store the device's input latency from the callback's timestamps.
+    fn push<T: Copy>(
+        &mut self,
+        data: &[T],
+        info: &cpal::InputCallbackInfo,
+        to_f32: impl Fn(T) -> f32,
+    ) {
+        let ts = info.timestamp();
+        self.latency.record(
+            ts.callback.as_nanos(),
+            ts.capture.as_nanos(),
+            data.len() / self.channels,
+            self.sample_rate,
+        );
         let scale = 1.0 / self.channels as f32;
         let mut dropped = 0u64;
         for frame in data.chunks_exact(self.channels) {
@@ -76,11 +93,14 @@ impl CpalInput {
         let overruns = Arc::new(AtomicU64::new(0));
         let failed = Arc::new(AtomicBool::new(false));
         let captured = Arc::new(AtomicU64::new(0));
+        let latency = Arc::new(LatencyCell::new());
         let mut capture = Capture {
             producer,
             channels,
             overruns: overruns.clone(),
             captured: captured.clone(),
+            latency: latency.clone(),
+            sample_rate,
         };
         let failed_cb = failed.clone();
         let on_error = move |err: cpal::Error| {
@@ -90,30 +110,30 @@ impl CpalInput {
         let stream = match supported.sample_format() {
             cpal::SampleFormat::F32 => dev.build_input_stream(
                 config,
-                move |d: &[f32], _: &cpal::InputCallbackInfo| capture.push(d, |x| x),
+                move |d: &[f32], i: &cpal::InputCallbackInfo| capture.push(d, i, |x| x),
                 on_error,
                 None,
             ),
             cpal::SampleFormat::I16 => dev.build_input_stream(
                 config,
-                move |d: &[i16], _: &cpal::InputCallbackInfo| {
-                    capture.push(d, |x| f32::from(x) / 32768.0)
+                move |d: &[i16], i: &cpal::InputCallbackInfo| {
+                    capture.push(d, i, |x| f32::from(x) / 32768.0)
                 },
                 on_error,
                 None,
             ),
             cpal::SampleFormat::I32 => dev.build_input_stream(
                 config,
-                move |d: &[i32], _: &cpal::InputCallbackInfo| {
-                    capture.push(d, |x| x as f32 / 2_147_483_648.0)
+                move |d: &[i32], i: &cpal::InputCallbackInfo| {
+                    capture.push(d, i, |x| x as f32 / 2_147_483_648.0)
                 },
                 on_error,
                 None,
             ),
             cpal::SampleFormat::U8 => dev.build_input_stream(
                 config,
-                move |d: &[u8], _: &cpal::InputCallbackInfo| {
-                    capture.push(d, |x| (f32::from(x) - 128.0) / 128.0)
+                move |d: &[u8], i: &cpal::InputCallbackInfo| {
+                    capture.push(d, i, |x| (f32::from(x) - 128.0) / 128.0)
                 },
                 on_error,
                 None,
@@ -130,6 +150,7 @@ impl CpalInput {
             scratch: vec![0.0; 4096],
             overruns,
             captured,
+            latency,
             failed,
             _stream: stream,
         })
@@ -171,6 +192,10 @@ impl AudioSource for CpalInput {
 
     fn captured_s(&self) -> Option<f64> {
         Some(self.captured.load(Ordering::Acquire) as f64 / f64::from(self.sample_rate))
+    }
+
+    fn input_latency_s(&self) -> Option<f64> {
+        self.latency.get_s()
     }
 
     fn describe(&self) -> String {

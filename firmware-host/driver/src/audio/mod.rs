@@ -17,11 +17,13 @@ mod alsa_log;
 mod devices;
 mod file;
 mod input;
+mod latency;
 mod playback;
 
 pub use devices::{find_device, list_devices};
 pub use file::FileSource;
 pub use input::CpalInput;
+pub use latency::{InputLatencyGuard, LatencyCell, MAX_INPUT_LATENCY_S};
 pub use playback::{Playback, PlaybackClock};
 
 /// Why audio could not be read or played.
@@ -63,6 +65,16 @@ pub trait AudioSource: Send {
     /// what is being heard now, so a reader that falls behind does not slow the show's
     /// clock. `None` (the default): unknown; what was read is all there is.
     fn captured_s(&self) -> Option<f64> {
+        None
+    }
+    /// The device's own input latency, seconds: how long the newest delivered sample
+    /// spent in the device and driver before the source saw it (capture instant →
+    /// callback instant). The sound that sample holds was in the room that long before
+    /// [`captured_s`](Self::captured_s) counted it, so the live clock adds it. `None`
+    /// (the default): not measured — files and simulated sources, or a device before
+    /// its first callback. The figure is as the device reported it; readers judge it
+    /// with [`InputLatencyGuard`].
+    fn input_latency_s(&self) -> Option<f64> {
         None
     }
     /// What this source is, for logs.

@@ -50,6 +50,12 @@ impl AudioClock {
             .audio_ns
             .store((audio_s.max(0.0) * 1e9) as u64, Ordering::Release);
     }
+
+    /// The audio time of the last report, seconds (0 before any): what the reader said
+    /// was being heard, without the wall-time run-on of [`Clock::now_s`].
+    pub fn reported_s(&self) -> f64 {
+        self.inner.audio_ns.load(Ordering::Acquire) as f64 * 1e-9
+    }
 }
 
 impl Default for AudioClock {

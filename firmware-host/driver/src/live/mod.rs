@@ -17,7 +17,7 @@ mod clock;
 
 pub use clock::AudioClock;
 
-use crate::audio::AudioSource;
+use crate::audio::{AudioSource, InputLatencyGuard, MAX_INPUT_LATENCY_S};
 use crate::output::TimingHistogram;
 use crate::output::{ControlFollower, ShowControl};
 use crate::show::{Emitter, JobError};
@@ -31,7 +31,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// Live figures shared with the status line (lock-free).
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct LiveCounters {
     /// Tokens generated.
     pub tokens: AtomicU64,
@@ -45,6 +45,26 @@ pub struct LiveCounters {
     pub idle_state: AtomicU8,
     /// The beat tracker's confidence ×1000 (0..=1000).
     pub confidence_milli: AtomicU32,
+    /// The input device's latency as compensated, microseconds ([`NO_INPUT_LATENCY`]:
+    /// the source reports none).
+    pub input_latency_us: AtomicU64,
+}
+
+/// [`LiveCounters::input_latency_us`] when the source reports no input latency.
+pub const NO_INPUT_LATENCY: u64 = u64::MAX;
+
+impl Default for LiveCounters {
+    fn default() -> Self {
+        Self {
+            tokens: AtomicU64::new(0),
+            late_frames: AtomicU64::new(0),
+            overruns: AtomicU64::new(0),
+            tempo_centi_bpm: AtomicU64::new(0),
+            idle_state: AtomicU8::new(0),
+            confidence_milli: AtomicU32::new(0),
+            input_latency_us: AtomicU64::new(NO_INPUT_LATENCY),
+        }
+    }
 }
 
 /// What the live job measured, filled in when it ends.
@@ -63,6 +83,14 @@ pub struct LiveReport {
     pub delay_s: f64,
     /// Beats the tracker flagged.
     pub beats: u64,
+    /// The input device's own latency as compensated, one entry per read that had a
+    /// figure (after the guard's clamp): not part of `latency`, which is processing only.
+    pub input_latency: TimingHistogram,
+    /// The last compensated input latency, seconds (`None`: the source reports none).
+    pub input_latency_last_s: Option<f64>,
+    /// Input latency reports the guard clamped (negative, NaN or above
+    /// [`MAX_INPUT_LATENCY_S`]).
+    pub input_latency_clamped: u64,
 }
 
 impl Default for LiveReport {
@@ -75,6 +103,10 @@ impl Default for LiveReport {
             frames: 0,
             delay_s: 0.0,
             beats: 0,
+            // 0.1 ms bins up to the guard's ceiling.
+            input_latency: TimingHistogram::new(1e-4, (MAX_INPUT_LATENCY_S / 1e-4) as usize + 1),
+            input_latency_last_s: None,
+            input_latency_clamped: 0,
         }
     }
 }
@@ -89,7 +121,8 @@ pub struct LiveJob {
     pub options: GenerateOptions,
     /// Tuning.
     pub config: LiveConfig,
-    /// Told the audio time after every read (the show's clock), unless simulated.
+    /// Told the audio time after every read (the show's clock, see [`heard_now_s`]),
+    /// unless simulated.
     pub clock: Option<AudioClock>,
     /// Shared live figures.
     pub counters: Arc<LiveCounters>,
@@ -126,6 +159,14 @@ impl LiveJob {
             &mut rep,
             em,
         );
+        if rep.input_latency.count() > 0 {
+            tracing::info!(
+                median_ms = rep.input_latency.quantile(0.5).map(|s| s * 1e3),
+                max_ms = rep.input_latency.max_s() * 1e3,
+                clamped = rep.input_latency_clamped,
+                "audio input latency over the run (compensated on the live clock)"
+            );
+        }
         if let Ok(mut r) = report.lock() {
             *r = rep;
         }
@@ -156,6 +197,9 @@ fn run_pipeline(
     let mut out: Vec<f32> = Vec::new();
     let mut read_total: u64 = 0;
     let mut ended = false;
+    let mut latency_guard = InputLatencyGuard::new();
+    let mut latency_logged = false;
+    let source_name = source.describe();
     while !ended {
         samples.clear();
         let n = source
@@ -168,11 +212,26 @@ fn run_pipeline(
         counters
             .overruns
             .store(source.overruns(), Ordering::Relaxed);
-        // What is being heard now (the device's count), which may be ahead of what was
-        // read when this thread falls behind: the clock and the deadlines follow it.
-        let now_s = source
-            .captured_s()
-            .map_or(audio_s, |heard| heard.max(audio_s));
+        // What is being heard now (the device's count plus its own input latency),
+        // which may be ahead of what was read when this thread falls behind: the clock
+        // and the deadlines follow it.
+        let input_latency_s = latency_guard.apply(source.input_latency_s(), &source_name);
+        if let Some(l) = input_latency_s {
+            rep.input_latency.record(l);
+            rep.input_latency_last_s = Some(l);
+            rep.input_latency_clamped = latency_guard.clamped();
+            counters
+                .input_latency_us
+                .store((l * 1e6).round() as u64, Ordering::Relaxed);
+            if !latency_logged {
+                latency_logged = true;
+                tracing::info!(
+                    input_latency_ms = l * 1e3,
+                    "audio input latency measured; the live clock is advanced by it"
+                );
+            }
+        }
+        let now_s = heard_now_s(audio_s, source.captured_s(), input_latency_s);
         if let Some(c) = clock {
             c.report(now_s);
         }
@@ -234,6 +293,24 @@ fn run_pipeline(
         }
     }
     Ok(())
+}
+
+/// Audio time of the sound in the room now, seconds, on the samples' timeline: the
+/// device's count of samples delivered (`captured_s`, never behind `read_s`, what this
+/// thread has read) plus the device's own input latency (`None`: 0).
+///
+/// Why the clock and not the deadlines alone: the newest counted sample was at the
+/// microphone `input_latency_s` before the count saw it, so the music in the room is
+/// that much further on than the count says. Frame `j` of the live timeline is due at
+/// sample time `j / 30`; the output loop commands at clock `t` the pose due at
+/// `t + actuator latency`, and the model thread produces frames up to `t + lead`. Both
+/// read this one figure, so advancing it moves every command earlier by the input
+/// latency and keeps the producer's margin (`lead`) over the output loop unchanged —
+/// compensating in the deadlines only would leave the output loop late, compensating in
+/// the output loop only would eat the lead. The sample count itself (`read_s`: features,
+/// silence, the end of input) stays on the samples' timeline.
+pub fn heard_now_s(read_s: f64, captured_s: Option<f64>, input_latency_s: Option<f64>) -> f64 {
+    captured_s.map_or(read_s, |c| c.max(read_s)) + input_latency_s.unwrap_or(0.0)
 }
 
 #[cfg(test)]
@@ -335,6 +412,191 @@ mod tests {
         assert!(
             r.latency.count() > 10 && (r.audio_s - 8.0).abs() < 0.1,
             "{r:?}"
+        );
+    }
+
+    /// Samples of a 120 BPM drum-like signal at 16 kHz.
+    fn drum(from: usize, n: usize, out: &mut Vec<f32>) {
+        for i in 0..n {
+            let t = (from + i) as f32 / 16_000.0;
+            let beat = (t * 2.0).fract();
+            out.push(0.5 * (-beat * 30.0).exp() * (t * 400.0).sin() + 0.05 * (t * 1300.0).sin());
+        }
+    }
+
+    /// A microphone: 10 ms reads of [`drum`], the device's count, a fixed input latency,
+    /// and a log of what the live clock said at each read (after the previous one).
+    struct Mic {
+        t: usize,
+        end: usize,
+        latency_s: Option<f64>,
+        clock: AudioClock,
+        /// (samples delivered before this read, the clock's last report) per read.
+        seen: Arc<Mutex<Vec<(f64, f64)>>>,
+    }
+
+    impl AudioSource for Mic {
+        fn sample_rate(&self) -> u32 {
+            16_000
+        }
+        fn read(&mut self, out: &mut Vec<f32>) -> Result<usize, AudioSourceError> {
+            if let Ok(mut s) = self.seen.lock() {
+                s.push((self.t as f64 / 16_000.0, self.clock.reported_s()));
+            }
+            if self.t >= self.end {
+                return Ok(0);
+            }
+            drum(self.t, 160, out);
+            self.t += 160;
+            Ok(160)
+        }
+        fn captured_s(&self) -> Option<f64> {
+            Some(self.t as f64 / 16_000.0)
+        }
+        fn input_latency_s(&self) -> Option<f64> {
+            self.latency_s
+        }
+        fn describe(&self) -> String {
+            "test mic".into()
+        }
+    }
+
+    /// Runs the live job on a [`Mic`] for `seconds`; returns its report and the log.
+    fn run_mic(latency_s: Option<f64>, seconds: usize) -> (LiveReport, Vec<(f64, f64)>) {
+        let clock = AudioClock::new();
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let report = Arc::new(Mutex::new(LiveReport::default()));
+        let job = LiveJob {
+            source: Box::new(Mic {
+                t: 0,
+                end: 16_000 * seconds,
+                latency_s,
+                clock: clock.clone(),
+                seen: seen.clone(),
+            }),
+            load_model: Box::new(|| model::weights::edge_dance_model().map_err(|e| one_line(&e))),
+            options: GenerateOptions::default(),
+            config: LiveConfig::for_latency(0.03),
+            clock: Some(clock),
+            counters: Arc::new(LiveCounters::default()),
+            report: report.clone(),
+            control: None,
+        };
+        let mut worker =
+            MotionWorker::spawn("test-live-mic", 1 << 16, move |em| job.run(em)).unwrap();
+        loop {
+            match worker.next_frame(Duration::from_secs(60)).unwrap() {
+                show::Next::Done => break,
+                show::Next::Frame(_) | show::Next::Pending => {}
+            }
+        }
+        let r = report.lock().unwrap().clone();
+        let s = seen.lock().unwrap().clone();
+        (r, s)
+    }
+
+    #[test]
+    fn the_live_clock_is_advanced_by_the_devices_input_latency_and_processing_excludes_it() {
+        let (r40, seen40) = run_mic(Some(0.040), 4);
+        let (r0, seen0) = run_mic(Some(0.0), 4);
+        let (rn, seenn) = run_mic(None, 4);
+        assert_eq!(seen40.len(), seen0.len());
+        // After each read the clock says: samples delivered + the input latency.
+        for ((&(c40, t40), &(c0, t0)), &(_, tn)) in seen40.iter().zip(&seen0).zip(&seenn).skip(1) {
+            assert_eq!(c40, c0);
+            assert!((t40 - (c40 + 0.040)).abs() < 2e-9, "{t40} vs {c40}");
+            assert!(
+                (t0 - c0).abs() < 2e-9 && (tn - c0).abs() < 2e-9,
+                "{t0} {tn} {c0}"
+            );
+        }
+        let med = r40.input_latency.quantile(0.5).unwrap();
+        assert!((med - 0.040).abs() < 2e-4, "{med}");
+        assert_eq!(r40.input_latency_last_s, Some(0.040));
+        assert_eq!(r40.input_latency_clamped, 0);
+        assert_eq!(rn.input_latency.count(), 0);
+        assert_eq!(rn.input_latency_last_s, None);
+        // The device's latency is not processing latency: the per-token figure stays the
+        // time this thread spent, far under the 450 ms a device reports here.
+        let (r450, _) = run_mic(Some(0.450), 4);
+        assert!(r450.latency.count() > 10, "{r450:?}");
+        assert!(r450.latency.max_s() < 0.2, "{}", r450.latency.max_s());
+        assert_eq!(r450.input_latency_last_s, Some(0.450));
+    }
+
+    #[test]
+    fn absurd_input_latencies_are_clamped_and_counted_never_fatal() {
+        for (reported, used) in [
+            (-0.2, 0.0),
+            (f64::NAN, 0.0),
+            (7.0, MAX_INPUT_LATENCY_S),
+            (f64::INFINITY, MAX_INPUT_LATENCY_S),
+        ] {
+            let (r, seen) = run_mic(Some(reported), 1);
+            assert_eq!(r.input_latency_last_s, Some(used), "{reported}");
+            assert_eq!(r.input_latency_clamped as usize, seen.len(), "{reported}");
+            let &(c, t) = seen.last().unwrap();
+            assert!((t - (c + used)).abs() < 2e-9, "{reported}: {t} vs {c}");
+            assert!(r.frames > 0, "{reported}: it danced");
+        }
+    }
+
+    /// The frames a [`LiveDance`] has produced after each 10 ms read of [`drum`] when the
+    /// pipeline's clock figure carries `latency_s`.
+    fn frames_per_read(latency_s: f64, reads: usize) -> Vec<usize> {
+        let model = model::weights::edge_dance_model().unwrap();
+        let mut dance = LiveDance::new(
+            &model,
+            16_000,
+            &GenerateOptions::default(),
+            LiveConfig::for_latency(0.03),
+        )
+        .unwrap();
+        let (mut samples, mut out, mut counts) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..reads {
+            samples.clear();
+            drum(k * 160, 160, &mut samples);
+            let read_s = ((k + 1) * 160) as f64 / 16_000.0;
+            let now = heard_now_s(read_s, Some(read_s), Some(latency_s));
+            dance
+                .push(&samples, read_s, now, false, &mut || {}, &mut out)
+                .unwrap();
+            counts.push(out.len() / FRAME_DIMS);
+        }
+        counts
+    }
+
+    #[test]
+    fn frames_fall_due_exactly_the_input_latency_earlier_in_audio_time() {
+        // Frames due by the deadline (clock + lead) must be out after each read; more may
+        // go out when their motion is ready, one token's worth at most. With 40 ms of
+        // input latency the deadline after read k is the one without it after read
+        // k + 4 (40 ms of audio later). (Which non-due frames are ready differs between
+        // the runs: the warp anchors a frame on the beats known when it is sampled.)
+        let lead = LiveConfig::for_latency(0.03).lead_s;
+        let due = |t: f64| ((t + lead) * f64::from(retarget::FPS)).floor() as usize + 1;
+        let reads = 800;
+        let with = frames_per_read(0.040, reads);
+        let without = frames_per_read(0.0, reads);
+        let mut exact = 0;
+        for k in 100..reads - 4 {
+            let t = ((k + 1) * 160) as f64 / 16_000.0;
+            assert!(
+                with[k] >= due(t + 0.040),
+                "read {k}: the shifted deadline is met"
+            );
+            assert!(without[k] >= due(t), "read {k}");
+            // At most one token's frames run ahead of the deadline, shifted or not.
+            let ahead = nets::tokenizer::FRAMES_PER_TOKEN;
+            assert!(with[k] <= due(t + 0.040) + ahead, "read {k}");
+            assert!(without[k] <= due(t) + ahead, "read {k}");
+            if with[k] == due(t + 0.040) && due(t + 0.040) > due(t) {
+                exact += 1;
+            }
+        }
+        assert!(
+            exact > 0,
+            "reads where exactly the shifted deadline's frames were out: {exact}"
         );
     }
 
