@@ -514,6 +514,7 @@ mod tests {
         assert!((med - 0.040).abs() < 2e-4, "{med}");
         assert_eq!(r40.input_latency_last_s, Some(0.040));
         assert_eq!(r40.input_latency_clamped, 0);
+        assert_eq!(r0.input_latency_last_s, Some(0.0));
         assert_eq!(rn.input_latency.count(), 0);
         assert_eq!(rn.input_latency_last_s, None);
         // The device's latency is not processing latency: the per-token figure stays the
