@@ -229,6 +229,47 @@ fn cpal_input_through_alsa_file_pcm() {
 }
 
 #[test]
+fn live_on_a_cpal_input_reports_the_devices_input_latency_next_to_processing_latency() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("in.raw");
+    let (audio, _) = drum_track(120.0, 10.0, 48_000, 0.0);
+    let bytes: Vec<u8> = audio
+        .samples
+        .iter()
+        .flat_map(|s| ((s.clamp(-1.0, 1.0) * 32767.0) as i16).to_le_bytes())
+        .collect();
+    std::fs::write(&raw, bytes).unwrap();
+    let rc = format!(
+        "pcm.mdfile {{\n type file\n slave.pcm \"null\"\n file \"/dev/null\"\n infile \"{}\"\n format \"raw\"\n}}\n\
+         pcm.mathdance_test {{\n type plug\n slave {{ pcm \"mdfile\" format S16_LE rate 48000 channels 1 }}\n}}\n",
+        raw.display()
+    );
+    std::fs::write(dir.path().join(".asoundrc"), rc).unwrap();
+    let out_dir = dir.path().join("run");
+    let res = bin()
+        .args(["live", "--input", "mathdance_test", "--duration", "6"])
+        .args(["--bus", "sim", "--no-preview", "--out-dir"])
+        .arg(&out_dir)
+        .env("HOME", dir.path())
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+    let lat = &summary["input_latency_ms"];
+    assert!(lat["reads"].as_u64().unwrap() > 10, "{summary}");
+    let median = lat["median"].as_f64().unwrap();
+    assert!((0.0..=500.0).contains(&median), "{summary}");
+    assert_eq!(lat["clamped"].as_u64(), Some(0), "{summary}");
+    assert!(summary["latency_ms"]["p99"].as_f64().is_some(), "{summary}");
+}
+
+#[test]
 fn unknown_input_device_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = bin()
