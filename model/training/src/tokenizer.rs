@@ -57,7 +57,8 @@ pub enum TrainError {
         /// What is wrong.
         message: String,
     },
-    /// No clip is long enough for one training window.
+    /// No clip is long enough for one training window (a quarter of `window_frames`,
+    /// the rest held).
     #[error("no training window: none of the {clips} clips has {frames} frames")]
     NoWindows {
         /// Clips given.
@@ -198,7 +199,7 @@ pub fn train_tokenizer(
     if wins.is_empty() {
         return Err(TrainError::NoWindows {
             clips: clips.len(),
-            frames: len,
+            frames: (len as f32 * MIN_SHORT_CLIP_FRACTION).ceil() as usize,
         });
     }
     let bs = cfg.train.batch_size.min(wins.len());

@@ -568,3 +568,23 @@ fn moved_and_turned_reconstructs_with_the_same_error(clip: &Motion, root: RootCo
         .fold(0.0f32, f32::max);
     assert!(worst < 1e-4, "{worst}");
 }
+
+#[test]
+fn takes_shorter_than_a_window_still_train_with_their_last_frame_held() {
+    // window_frames = 64: a 40-frame take gives one window, a 10-frame one (under a
+    // quarter of a window) none.
+    let cfg = tiny_config(QuantizerKind::Fsq);
+    let run = |data: &[Motion]| {
+        let dir = tempfile::tempdir().unwrap();
+        let opts = TrainOptions {
+            out_dir: dir.path().to_path_buf(),
+            seed: 1,
+            resume: false,
+            max_steps: Some(2),
+        };
+        train_tokenizer(&cfg, data, &opts, &mut |_| {}).map(|s| s.windows)
+    };
+    assert_eq!(run(&clips(2, 40)).unwrap(), 2);
+    let e = run(&clips(2, 10)).unwrap_err().to_string();
+    assert!(e.contains("none of the 2 clips has 16 frames"), "{e}");
+}
