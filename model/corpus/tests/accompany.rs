@@ -11,7 +11,8 @@ use music::beats::f_measure;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use retarget::skeleton::Skeleton;
-use std::collections::BTreeMap;
+
+use crate::synth::read_tree;
 use std::path::Path;
 
 /// A procedural clip of genre `g`, about `secs` long.
@@ -183,24 +184,6 @@ fn imported_corpus(root: &Path) -> std::path::PathBuf {
         fps_override: None,
     };
     import_bvh_folders(&[src], &out, &opts).unwrap();
-    out
-}
-
-/// All files below `dir`, relative path → bytes.
-fn read_tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
     out
 }
 

@@ -22,8 +22,8 @@ fn tiny_spec(seed: u64) -> CorpusSpec {
     }
 }
 
-/// All files below `dir`, relative path → bytes.
-fn read_tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+/// All files below `dir`, relative path → bytes (also the accompaniment tests').
+pub(crate) fn read_tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut out = BTreeMap::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {

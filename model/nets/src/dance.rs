@@ -40,8 +40,8 @@ use crate::generator::{
     GENERATOR_CONFIG_FILE, GENERATOR_GGUF_FILE, GENERATOR_WEIGHTS_FILE,
 };
 use crate::tokenizer::{
-    clean_rotations, PoseNorm, RootCoding, RootIntegrator, Tokenizer, TokenizerConfig,
-    TokenizerError, TokenizerModel, CONFIG_FILE, FRAMES_PER_TOKEN, NORM_FILE, WEIGHTS_FILE,
+    clean_rotations, PoseNorm, RootIntegrator, Tokenizer, TokenizerConfig, TokenizerError,
+    TokenizerModel, CONFIG_FILE, FRAMES_PER_TOKEN, NORM_FILE, WEIGHTS_FILE,
 };
 
 /// Errors of loading or running a [`DanceModel`]; each names the file or input at fault.
@@ -572,15 +572,11 @@ impl DanceStream<'_> {
         let coded = tokenizer.decode_coded(&self.upper[a..b], &self.lower[a..b])?;
         let skip = (self.emitted - first) * FRAMES_PER_TOKEN * FRAME_DIMS;
         let take = (upto - self.emitted) * FRAMES_PER_TOKEN * FRAME_DIMS;
-        let coded = &coded[skip..skip + take];
-        let mut out = match tokenizer.config().root {
-            RootCoding::Absolute => coded.to_vec(),
-            RootCoding::Velocity => {
-                let mut out = Vec::with_capacity(coded.len());
-                self.root.integrate_into(coded, &mut out);
-                out
-            }
-        };
+        let mut out = Vec::with_capacity(take);
+        tokenizer
+            .config()
+            .root
+            .decode_into(&coded[skip..skip + take], &mut self.root, &mut out);
         clean_rotations(&mut out);
         self.emitted = upto;
         // Drop tokens no future window reaches.
@@ -599,7 +595,7 @@ impl DanceStream<'_> {
 mod tests {
     use super::*;
     use crate::generator::GeneratorTrainConfig;
-    use crate::tokenizer::QuantizerKind;
+    use crate::tokenizer::{QuantizerKind, RootCoding};
     use candle_core::DType;
     use candle_nn::VarBuilder;
 

@@ -55,6 +55,16 @@ impl RootCoding {
             RootCoding::Velocity => to_velocity(frames),
         }
     }
+
+    /// This coding's frames back to standard frames, appended to `out`: a velocity-coded
+    /// root is integrated by `integ`, which carries the path on across calls (a stream
+    /// decodes token by token with the same steps as a whole clip).
+    pub fn decode_into(self, coded: &[f32], integ: &mut RootIntegrator, out: &mut Vec<f32>) {
+        match self {
+            RootCoding::Absolute => out.extend_from_slice(coded),
+            RootCoding::Velocity => integ.integrate_into(coded, out),
+        }
+    }
 }
 
 /// Where a dancer stands on the floor and which way it faces: the root's horizontal

@@ -639,21 +639,20 @@ impl TokenizerModel {
         vb: VarBuilder,
     ) -> std::result::Result<Self, candle_core::Error> {
         let device = vb.device().clone();
-        let dims = FRAME_DIMS;
         let up = upper_dims();
         let lo = lower_dims();
-        let mut unpermute = vec![0u32; dims];
+        let mut unpermute = vec![0u32; FRAME_DIMS];
         for (pos, &d) in up.iter().chain(lo.iter()).enumerate() {
             unpermute[d as usize] = pos as u32;
         }
         Ok(Self {
             cfg: cfg.clone(),
             norm: norm.clone(),
-            mean: Tensor::from_vec(norm.mean.clone(), dims, &device)?,
-            std: Tensor::from_vec(norm.std.clone(), dims, &device)?,
+            mean: Tensor::from_vec(norm.mean.clone(), FRAME_DIMS, &device)?,
+            std: Tensor::from_vec(norm.std.clone(), FRAME_DIMS, &device)?,
             upper: Branch::new(up, cfg, vb.pp("upper"))?,
             lower: Branch::new(lo, cfg, vb.pp("lower"))?,
-            unpermute: Tensor::from_vec(unpermute, dims, &device)?,
+            unpermute: Tensor::from_vec(unpermute, FRAME_DIMS, &device)?,
             fk: FkTensor::new(&Skeleton::smpl_neutral(), &device)?,
             device,
         })
@@ -719,18 +718,18 @@ impl TokenizerModel {
     /// Coded frames `[b, t, 147]` as standard frames `[b, t, 147]`; velocity-coded
     /// sequences are integrated from the origin.
     pub fn uncode(&self, coded: &Tensor) -> candle_core::Result<Tensor> {
-        match self.cfg.root {
-            RootCoding::Absolute => Ok(coded.clone()),
-            RootCoding::Velocity => {
-                let (b, t, _) = coded.dims3()?;
-                let data: Vec<f32> = coded.flatten_all()?.to_vec1()?;
-                let mut out = Vec::with_capacity(b * t * FRAME_DIMS);
-                for seq in data.chunks_exact(t * FRAME_DIMS) {
-                    RootIntegrator::default().integrate_into(seq, &mut out);
-                }
-                Tensor::from_vec(out, (b, t, FRAME_DIMS), coded.device())
-            }
+        if self.cfg.root == RootCoding::Absolute {
+            return Ok(coded.clone());
         }
+        let (_, t, _) = coded.dims3()?;
+        let data: Vec<f32> = coded.flatten_all()?.to_vec1()?;
+        let mut out = Vec::with_capacity(data.len());
+        for seq in data.chunks_exact(t * FRAME_DIMS) {
+            self.cfg
+                .root
+                .decode_into(seq, &mut RootIntegrator::default(), &mut out);
+        }
+        Tensor::from_vec(out, coded.dims(), coded.device())
     }
 
     /// Latents of coded frames: (upper, lower), each `[b, t/8, latent]`.
@@ -799,12 +798,6 @@ impl TokenizerModel {
             &self.upper.decoder.forward(&cu)?,
             &self.lower.decoder.forward(&cl)?,
         )
-    }
-
-    /// Frames `[1, 8n, 147]` (raw units) decoded from `n` upper and lower code indices
-    /// (velocity-coded roots integrated from the origin).
-    pub fn decode_indices(&self, upper: &[u16], lower: &[u16]) -> candle_core::Result<Tensor> {
-        self.uncode(&self.decode_coded_indices(upper, lower)?)
     }
 
     /// The paper's reconstruction loss of frames `[b, t, 147]` (raw units).
@@ -987,12 +980,11 @@ impl Tokenizer {
     /// Gram–Schmidt-cleaned so each is an exact rotation. A velocity-coded root is
     /// integrated from the origin.
     pub fn decode(&self, upper: &[u16], lower: &[u16]) -> Result<Motion> {
-        let n = upper.len().min(lower.len());
-        if n == 0 {
-            return Ok(Motion::new(FPS, Vec::new())?);
-        }
-        let frames = self.model.decode_indices(&upper[..n], &lower[..n])?;
-        let mut data: Vec<f32> = frames.flatten_all()?.to_vec1()?;
+        let coded = self.decode_coded(upper, lower)?;
+        let mut data = Vec::with_capacity(coded.len());
+        self.config()
+            .root
+            .decode_into(&coded, &mut RootIntegrator::default(), &mut data);
         clean_rotations(&mut data);
         Ok(Motion::new(FPS, data)?)
     }
