@@ -2,10 +2,13 @@
 //! silence handling → 30 fps frames, each produced as soon as its motion exists and at
 //! the latest `lead_s` before it is due.
 //!
-//! The generator dances a token only once it has heard that token's music, so motion for
-//! audio time `t` exists only some 0.6 s after `t`. The warp therefore plays the motion a
-//! whole number of beats late (the nominal delay, [`LiveConfig::delay_s`], re-chosen as
-//! the tempo changes) and pins its accents to the beats the online tracker predicts. A
+//! A generator without a music lead dances a token only once it has heard that token's
+//! music, so motion for audio time `t` exists only some 0.6 s after `t`. The warp
+//! therefore plays the motion a whole number of beats late (the nominal delay,
+//! [`LiveConfig::delay_s`], re-chosen as the tempo changes) and pins its accents to the
+//! beats the online tracker predicts. A generator trained with a music lead dances that
+//! far ahead of what it has heard, and the delay shrinks by as much (to no beat at all
+//! when the lead covers the whole pipeline). A
 //! frame whose motion is late holds the last one (counted). The driver owns the audio
 //! device, the clocks and the threads; this type owns everything computed from the
 //! samples it is given.
@@ -36,6 +39,9 @@ pub struct LiveConfig {
     pub idle: IdleConfig,
     /// Stop after this much audio, seconds.
     pub max_s: Option<f64>,
+    /// How far the model's dance runs ahead of the music it has heard, seconds (its
+    /// generator's music lead; [`LiveDance::new`] sets it from the model).
+    pub music_lead_s: f64,
 }
 
 impl LiveConfig {
@@ -46,26 +52,28 @@ impl LiveConfig {
             warp: WarpConfig::default(),
             idle: IdleConfig::default(),
             max_s: None,
+            music_lead_s: 0.0,
         }
     }
 
     /// The nominal motion delay for a beat period (`None`: no tempo yet): the smallest
-    /// whole number of beats covering the pipeline's worst case (a token's music, the
-    /// decoder's one-token lookahead, the accent detector, the anchor search window and
-    /// the lead).
+    /// whole number of beats (none, if the model's music lead covers it all) covering
+    /// the pipeline's worst case (a token's music, the decoder's one-token lookahead,
+    /// the accent detector, the anchor search window and the lead), less the music lead.
     pub fn delay_s(&self, period_s: Option<f64>) -> f64 {
         let fps = self.warp.fps;
         let pipeline_s = (2 * FRAMES_PER_TOKEN) as f64 / fps
             + (2.0 * self.warp.sigma_frames + 2.0) / fps
             + self.lead_s
-            + 0.1;
+            + 0.1
+            - self.music_lead_s.max(0.0);
         match period_s {
             Some(p) if p > 0.1 && p < 3.0 => {
                 let need = pipeline_s + (1.0 + self.warp.search_beats) * p;
-                (need / p).ceil() * p
+                (need / p).ceil().max(0.0) * p
             }
             // No tempo yet: as for 120 BPM.
-            _ => pipeline_s + (1.0 + self.warp.search_beats) * 0.5,
+            _ => (pipeline_s + (1.0 + self.warp.search_beats) * 0.5).max(0.0),
         }
     }
 }
@@ -169,6 +177,8 @@ impl<'m> LiveDance<'m> {
                 found: model.feature_dim(),
             });
         }
+        let mut cfg = cfg;
+        cfg.music_lead_s = (model.music_lead_tokens() * FRAMES_PER_TOKEN) as f64 / f64::from(FPS);
         let extractor = FeatureExtractor::new(sample_rate).map_err(LiveError::Features)?;
         let stream = model
             .stream(options)
@@ -240,6 +250,7 @@ impl<'m> LiveDance<'m> {
             self.warp.push_motion(&tail);
         }
         let fps = f64::from(FPS);
+        self.idle.set_beat_period(self.grid.period());
         let delay = self.cfg.delay_s(self.grid.period());
         self.warp.set_delay_s(delay);
         self.delay_s = delay;
@@ -325,6 +336,30 @@ impl<'m> LiveDance<'m> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_music_lead_shortens_the_nominal_delay_by_whole_beats() {
+        let plain = LiveConfig::for_latency(0.05);
+        let ahead = LiveConfig {
+            music_lead_s: (6 * FRAMES_PER_TOKEN) as f64 / f64::from(FPS),
+            ..plain
+        };
+        for bpm in [60.0, 90.0, 120.0, 150.0, 200.0] {
+            let p = 60.0 / bpm;
+            let (d0, d1) = (plain.delay_s(Some(p)), ahead.delay_s(Some(p)));
+            for d in [d0, d1] {
+                let beats = d / p;
+                assert!((beats - beats.round()).abs() < 1e-9, "{bpm}: {d} s");
+            }
+            assert!(d0 >= 2.0 * p - 1e-9, "{bpm}: without a lead {d0} s");
+            // A 1.6-s lead (6 tokens) covers the pipeline to within one beat.
+            assert!(d1 <= p + 1e-9 && d1 < d0, "{bpm}: {d1} s against {d0} s");
+            // Never less than the pipeline needs: at most one beat saved per beat of lead.
+            assert!(d1 + 1e-9 >= d0 - ahead.music_lead_s - p, "{bpm}");
+        }
+        assert!(ahead.delay_s(None) < plain.delay_s(None));
+        assert!(ahead.delay_s(None) >= 0.0);
+    }
 
     #[test]
     fn the_tracker_grid_steps_strictly_forward_from_its_own_beats() {

@@ -26,8 +26,9 @@ use std::time::Duration;
 /// the beat as it is heard, generate with the streaming model and drive the rig, the
 /// motion's accents locked onto the predicted beats.
 ///
-/// Writes telemetry.csv, summary.json (latency, beat lock, faults) and preview.gif into
-/// out/live-<UTC time>/ (or --out-dir).
+/// Writes telemetry.csv, state.csv (every 50 ms of audio: tempo, confidence, delay,
+/// dancing/idle/resting), summary.json (latency, beat lock, faults) and preview.gif
+/// into out/live-<UTC time>/ (or --out-dir).
 ///
 /// Exit codes: 0 the input ended (or --duration was reached) and the rig is at rest;
 /// 1 an error before starting (bad input, rig, bus, model); 2 bad usage; 3 the show
@@ -160,6 +161,10 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     cfg.warp = args.accent.warp_config()?;
     let report = Arc::new(Mutex::new(LiveReport::default()));
     let model_dir = args.dance.model.clone();
+    let out_dir = out_dir_or_new(args.out_dir.as_deref(), "live")?;
+    let state_path = out_dir.join("state.csv");
+    let state_log = std::fs::File::create(&state_path)
+        .with_context(|| format!("{}: cannot create", state_path.display()))?;
     let job = LiveJob {
         source,
         load_model: Box::new(move || {
@@ -171,6 +176,7 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         counters: counters.clone(),
         report: report.clone(),
         control: Some(control.handle.clone()),
+        state_log: Some(Box::new(std::io::BufWriter::new(state_log))),
     };
     let mut worker = MotionWorker::spawn("mathdance-live", AHEAD_CHUNKS, move |em| job.run(em))?;
     // The model loads and the input starts before the bus is touched.
@@ -178,7 +184,6 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         .prefetch(1, Duration::from_secs(120))
         .map_err(|e| anyhow::anyhow!("live input: {e}"))?;
 
-    let out_dir = out_dir_or_new(args.out_dir.as_deref(), "live")?;
     let log_path = args
         .log
         .clone()

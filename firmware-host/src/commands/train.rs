@@ -161,9 +161,11 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
 /// Options of `train generator`.
 #[derive(clap::Args, Debug)]
 pub struct GeneratorArgs {
-    /// Dataset folder with music (FineDance layout or `mathdance data synth` output).
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Dataset folder with music (FineDance layout, `mathdance data synth` or `data
+    /// accompany` output). Repeat to train on several together; a folder given twice
+    /// counts twice (oversampling a small real corpus beside a large procedural one).
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
     /// Trained tokenizer folder (tokenizer.toml, norm.json, tokenizer.safetensors); its
     /// files are copied into OUT, which becomes a complete model folder.
     #[arg(long)]
@@ -200,6 +202,11 @@ pub struct GeneratorArgs {
     /// Ablation: plain causal attention instead of sliding-window attention.
     #[arg(long)]
     pub causal: bool,
+    /// Override the config's music lead, tokens of 8 frames: each token is conditioned
+    /// on the music that many tokens earlier, so the model dances music it has not heard
+    /// yet (what lets `live` play with less delay). Give it again with `--resume`.
+    #[arg(long)]
+    pub music_lead: Option<usize>,
     /// Compute threads (default: RAYON_NUM_THREADS, else every core).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -230,48 +237,60 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
     }
     cfg.no_mamba |= a.no_mamba;
     cfg.causal |= a.causal;
+    if let Some(lead) = a.music_lead {
+        cfg.music_lead_tokens = lead;
+    }
     cfg.validate()
         .with_context(|| format!("{}", a.config.display()))?;
     let tokenizer = nets::tokenizer::Tokenizer::load(&a.tokenizer)
         .with_context(|| format!("cannot load the tokenizer from {}", a.tokenizer.display()))?;
     check_tokenizer(&tokenizer, &cfg, &a.tokenizer)?;
-    let data = Dataset::open(
-        &a.data,
-        &DatasetOptions {
-            skip_bad: a.skip_bad,
-        },
-    )
-    .context("cannot open the dataset")?;
-    for skipped in data.skipped() {
-        tracing::warn!("skipped {}: {}", skipped.path.display(), skipped.reason);
-    }
     let cache = a.out.join(CACHE_DIR);
     let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {pos}/{len} {msg}")
             .context("progress bar template")?,
     );
-    let prep = |split: S, what: &str| -> Result<Vec<training::generator::ClipData>> {
-        bar.set_message(format!("{what} clips: features + tokens"));
-        let (clips, skipped) = prepare_clips(
-            data.clips(split),
-            &tokenizer,
-            &cfg,
-            Some(&cache),
-            &mut |i, n| {
-                bar.set_length(n as u64);
-                bar.set_position(i as u64);
+    let (mut train, mut val) = (Vec::new(), Vec::new());
+    for dir in &a.data {
+        let data = Dataset::open(
+            dir,
+            &DatasetOptions {
+                skip_bad: a.skip_bad,
             },
-        )?;
-        if skipped > 0 {
-            tracing::warn!("{skipped} {what} clips have no music and were left out");
+        )
+        .with_context(|| format!("cannot open the dataset {}", dir.display()))?;
+        for skipped in data.skipped() {
+            tracing::warn!("skipped {}: {}", skipped.path.display(), skipped.reason);
         }
-        Ok(clips)
-    };
-    let train = prep(S::Train, "training")?;
-    let val = prep(S::Val, "validation")?;
+        let prep = |split: S, what: &str| -> Result<Vec<training::generator::ClipData>> {
+            bar.set_message(format!(
+                "{}: {what} clips: features + tokens",
+                dir.display()
+            ));
+            let (clips, skipped) = prepare_clips(
+                data.clips(split),
+                &tokenizer,
+                &cfg,
+                Some(&cache),
+                &mut |i, n| {
+                    bar.set_length(n as u64);
+                    bar.set_position(i as u64);
+                },
+            )?;
+            if skipped > 0 {
+                tracing::warn!(
+                    "{skipped} {what} clips of {} have no music and were left out",
+                    dir.display()
+                );
+            }
+            Ok(clips)
+        };
+        train.extend(prep(S::Train, "training")?);
+        val.extend(prep(S::Val, "validation")?);
+    }
     if train.is_empty() {
-        bail!("{}: no training clip with music", a.data.display());
+        bail!("no training clip with music in {}", list_dirs(&a.data));
     }
     bar.set_position(0);
     bar.set_style(
@@ -421,4 +440,12 @@ impl MotionSource {
         }
         Ok(split)
     }
+}
+
+/// The folders of `dirs`, comma-separated, for messages.
+fn list_dirs(dirs: &[PathBuf]) -> String {
+    dirs.iter()
+        .map(|d| d.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }

@@ -22,7 +22,9 @@
 //! either side, so with `k = 3` token `i`'s frames are final once token `i + 1` exists.
 //! The stream decodes the short window of tokens around each finished token and emits its
 //! frames: latency is [`DanceStream::latency_frames`] = 8 frames (one token) behind the
-//! music pushed. The frames equal [`DanceModel::generate`]'s for the same seed and options
+//! music pushed, less the generator's music lead (a model trained to dance music it has
+//! not heard yet makes its first chunk's lead + 1 tokens at once and runs that far
+//! ahead). The frames equal [`DanceModel::generate`]'s for the same seed and options
 //! up to float rounding (tested ≤ 1e-4), because the token sequence is identical (same
 //! RNG draws in the same order) and the window covers the decoder's receptive field.
 
@@ -346,6 +348,12 @@ impl DanceModel {
         Ok((model, tvars, gvars))
     }
 
+    /// Tokens the dance runs ahead of the music it is given (the generator's
+    /// [`GeneratorConfig::music_lead_tokens`]).
+    pub fn music_lead_tokens(&self) -> usize {
+        self.generator.config().music_lead_tokens
+    }
+
     /// Width of one music feature frame the model expects.
     pub fn feature_dim(&self) -> usize {
         self.generator.config().feature_dim
@@ -503,9 +511,13 @@ pub struct DanceStream<'m> {
 
 impl DanceStream<'_> {
     /// Frames the output lags behind the music pushed: after pushing the music up to
-    /// frame `8n`, frames up to `8n − latency_frames()` have been returned.
-    pub fn latency_frames(&self) -> usize {
-        self.model.context_tokens * FRAMES_PER_TOKEN
+    /// frame `8n`, frames up to `8n − latency_frames()` have been returned. Negative for
+    /// a model whose music lead is longer than the decoder's lookahead: its dance runs
+    /// ahead of the music.
+    pub fn latency_frames(&self) -> isize {
+        let ctx = self.model.context_tokens as isize;
+        let lead = self.model.music_lead_tokens() as isize;
+        (ctx - lead) * FRAMES_PER_TOKEN as isize
     }
 
     /// Dances in `genre` (`None`: no genre) from the next pushed token on, keeping the
@@ -538,16 +550,25 @@ impl DanceStream<'_> {
         }
         let g = &self.model.generator;
         let c = g.config().codebook_size;
-        let logits = g
-            .step(&mut self.state, self.prev.0, self.prev.1, music_chunk)
-            .map_err(|e| self.model.gen_err(e))?;
-        let (up, lo) = self
-            .picker
-            .pick(logits, c, &mut self.rng)
-            .map_err(|e| self.model.gen_err(e))?;
-        self.prev = (up, lo);
-        self.upper.push(up as u16); // < codebook_size, which fits u16
-        self.lower.push(lo as u16);
+        // Token i is conditioned on chunk i − lead (chunk 0 for the first tokens), so the
+        // first chunk makes the first lead + 1 tokens and every later one the next token.
+        let steps = if self.tokens() == 0 {
+            self.model.music_lead_tokens() + 1
+        } else {
+            1
+        };
+        for _ in 0..steps {
+            let logits = g
+                .step(&mut self.state, self.prev.0, self.prev.1, music_chunk)
+                .map_err(|e| self.model.gen_err(e))?;
+            let (up, lo) = self
+                .picker
+                .pick(logits, c, &mut self.rng)
+                .map_err(|e| self.model.gen_err(e))?;
+            self.prev = (up, lo);
+            self.upper.push(up as u16); // < codebook_size, which fits u16
+            self.lower.push(lo as u16);
+        }
         let ctx = self.model.context_tokens;
         let ready = self.tokens().saturating_sub(ctx);
         self.emit(ready)
@@ -624,6 +645,7 @@ mod tests {
             no_mamba: false,
             causal: false,
             start_token: None,
+            music_lead_tokens: 0,
             train: GeneratorTrainConfig::default(),
         };
         (t, g)
@@ -717,17 +739,23 @@ mod tests {
 
     #[test]
     fn stream_matches_generate_with_fixed_latency() {
-        stream_matches_generate(RootCoding::Absolute);
+        stream_matches_generate(RootCoding::Absolute, 0);
     }
 
     #[test]
     fn a_velocity_coded_stream_integrates_the_root_exactly_as_generate() {
-        stream_matches_generate(RootCoding::Velocity);
+        stream_matches_generate(RootCoding::Velocity, 0);
     }
 
-    fn stream_matches_generate(root: RootCoding) {
-        let (mut t, g) = tiny_configs();
+    #[test]
+    fn a_stream_with_a_music_lead_runs_ahead_of_the_music_and_matches_generate() {
+        stream_matches_generate(RootCoding::Velocity, 3);
+    }
+
+    fn stream_matches_generate(root: RootCoding, lead: usize) {
+        let (mut t, mut g) = tiny_configs();
         t.root = root;
+        g.music_lead_tokens = lead;
         let m = DanceModel::random(&t, &g, 2).unwrap();
         let n_tok = 20; // beyond the generator's window (6) and the stream's token buffer
         let f = features(n_tok * 8, 35);
@@ -738,28 +766,64 @@ mod tests {
         };
         let full = m.generate(&f, n_tok * 8, &opts).unwrap();
         let mut s = m.stream(&opts).unwrap();
-        assert_eq!(s.latency_frames(), 8);
+        assert_eq!(s.latency_frames(), 8 - 8 * lead as isize);
         let mut got = Vec::new();
         for i in 0..n_tok {
             let out = s.push(&f[i * 8 * 35..(i + 1) * 8 * 35]).unwrap();
             // after the music of frames < 8(i+1), frames < 8(i+1) − latency are out
+            let first = if lead == 0 { 0 } else { 8 * lead * FRAME_DIMS };
             assert_eq!(
                 out.len(),
-                if i == 0 { 0 } else { 8 * FRAME_DIMS },
+                if i == 0 { first } else { 8 * FRAME_DIMS },
                 "push {i}"
             );
             got.extend(out);
-            assert_eq!(got.len(), ((i + 1) * 8 - s.latency_frames()) * FRAME_DIMS);
+            let frames = (i as isize + 1) * 8 - s.latency_frames();
+            assert_eq!(got.len(), frames as usize * FRAME_DIMS);
         }
         got.extend(s.flush().unwrap());
         assert!(s.flush().unwrap().is_empty());
-        assert_eq!(got.len(), full.data().len());
-        let diff = got
+        // The stream has danced `lead` tokens past the music it was given.
+        assert_eq!(got.len(), full.data().len() + 8 * lead * FRAME_DIMS);
+        // The same tokens; with a lead the stream's last music token has right-hand
+        // neighbours that `generate`'s has not, so the decoder's lookahead (one token)
+        // differs there.
+        let same = if lead == 0 { n_tok } else { n_tok - 1 } * 8 * FRAME_DIMS;
+        let diff = got[..same]
             .iter()
-            .zip(full.data())
+            .zip(&full.data()[..same])
             .map(|(a, b)| (a - b).abs())
             .fold(0.0f32, f32::max);
         assert!(diff <= 1e-4, "stream differs from generate by {diff}");
+    }
+
+    #[test]
+    fn with_a_music_lead_a_token_never_depends_on_music_it_has_not_heard() {
+        let (t, mut g) = tiny_configs();
+        let lead = 3;
+        g.music_lead_tokens = lead;
+        let m = DanceModel::random(&t, &g, 5).unwrap();
+        let n_tok = 16;
+        let f = features(n_tok * 8, 35);
+        let opts = GenerateOptions {
+            seed: 3,
+            ..Default::default()
+        };
+        let gen = m.generator();
+        let picker = || TokenPicker::new(opts.sampling, opts.max_repeat, m.start_token());
+        let tokens = |music: &[f32]| {
+            let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+            gen.generate(music, None, picker(), &mut rng).unwrap()
+        };
+        let base = tokens(&f);
+        // Change the music from chunk 9 on: tokens up to 9 + lead − 1 cannot change.
+        let mut changed = f.clone();
+        for v in &mut changed[9 * 8 * 35..] {
+            *v = 5.0 - *v;
+        }
+        let other = tokens(&changed);
+        assert_eq!(base[..9 + lead], other[..9 + lead]);
+        assert_ne!(base, other, "the music after the change must matter");
     }
 
     #[test]

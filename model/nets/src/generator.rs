@@ -103,6 +103,14 @@ pub enum GeneratorError {
 
 type Result<T> = std::result::Result<T, GeneratorError>;
 
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+/// The longest music lead a config may ask for, tokens (8 s): beyond it the music context
+/// says nothing about the frames being danced.
+pub const MAX_MUSIC_LEAD_TOKENS: usize = 30;
+
 fn default_genre_dropout() -> f32 {
     0.3
 }
@@ -156,6 +164,12 @@ pub struct GeneratorConfig {
     /// starting pose); when absent, [`crate::dance::DanceModel`] encodes the rest pose.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start_token: Option<[u32; 2]>,
+    /// How many tokens the dance runs ahead of the music it has heard: token `i` is
+    /// conditioned on the music of token `i − music_lead_tokens` (0: on its own music, as
+    /// in the paper). A model trained with a lead dances music it has not heard yet, so a
+    /// live dance can play it with less delay ([`Self::music_chunk_for`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub music_lead_tokens: usize,
     /// Training hyper-parameters (`[generator.train]`; defaults when absent).
     #[serde(default)]
     pub train: GeneratorTrainConfig,
@@ -305,6 +319,15 @@ impl GeneratorConfig {
                 return bad(field, format!("must be in [0, 1), got {b}"));
             }
         }
+        if self.music_lead_tokens > MAX_MUSIC_LEAD_TOKENS {
+            return bad(
+                "music_lead_tokens",
+                format!(
+                    "{} exceeds the longest lead, {MAX_MUSIC_LEAD_TOKENS} tokens",
+                    self.music_lead_tokens
+                ),
+            );
+        }
         if let Some([u, l]) = self.start_token {
             if u as usize >= self.codebook_size || l as usize >= self.codebook_size {
                 return bad(
@@ -354,6 +377,13 @@ impl GeneratorConfig {
             d_conv: self.d_conv,
             expand: self.expand,
         }
+    }
+
+    /// The music chunk generated token `token` is conditioned on (chunk `i` is the music
+    /// of token `i`'s frames): `token − music_lead_tokens`, and chunk 0 for the first
+    /// tokens of a dance, which run ahead of any music heard.
+    pub fn music_chunk_for(&self, token: usize) -> usize {
+        token.saturating_sub(self.music_lead_tokens)
     }
 
     /// Music input numbers per token (`frames_per_token · feature_dim`).
@@ -1005,7 +1035,8 @@ impl Generator {
 impl Generator {
     /// Autoregressive generation of one token pair per music chunk, streaming with
     /// [`Self::step`]: `music` holds `n · frames_per_token · feature_dim` numbers (chunk i
-    /// is the music of generated token i + 1); `picker` picks each pair and starts from
+    /// is the music of generated token i, the sequence's token i + 1 after the seed p_0;
+    /// token i is conditioned on chunk [`GeneratorConfig::music_chunk_for`]`(i)`); `picker` picks each pair and starts from
     /// the seed pair p_0 it was made with.
     /// Any length works: beyond the window the SWA rule is the sliding-window inference.
     /// Returns the n generated pairs (upper, lower), deterministic for a seeded `rng`.
@@ -1031,8 +1062,11 @@ impl Generator {
         let c = self.cfg.codebook_size;
         let mut state = self.start(genre)?;
         let mut prev = picker.last();
-        let mut out = Vec::with_capacity(music.len() / per);
-        for chunk in music.chunks_exact(per) {
+        let n = music.len() / per;
+        let mut out = Vec::with_capacity(n);
+        for i in 0..n {
+            let j = self.cfg.music_chunk_for(i);
+            let chunk = &music[j * per..(j + 1) * per];
             let logits = self.step(&mut state, prev.0, prev.1, chunk)?;
             prev = picker.pick(logits, c, rng)?;
             out.push(prev);
@@ -1292,6 +1326,7 @@ mod tests {
             no_mamba,
             causal,
             start_token: None,
+            music_lead_tokens: 0,
             train: GeneratorTrainConfig::default(),
         }
     }

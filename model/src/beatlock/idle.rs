@@ -1,6 +1,6 @@
-//! What the rig does when the music stops: the dance eases into a gentle idle sway after
-//! a few seconds of silence, and into the rest pose after a longer one; when the music
-//! comes back the dance fades in again.
+//! What the rig does when the music stops: the dance eases into a gentle idle sway within
+//! a beat of the silence (as a dancer stops when the music does), and into the rest pose
+//! after a longer one; when the music comes back the dance fades in again.
 
 use glam::{Mat3, Vec3};
 use retarget::motion::Pose;
@@ -9,12 +9,17 @@ use retarget::FRAME_DIMS;
 /// Timings of the idle behaviour, seconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdleConfig {
-    /// Silence before the dance starts easing into the idle sway.
-    pub idle_after_s: f64,
-    /// Silence before the idle sway starts easing into rest.
+    /// Silence before the dance starts easing into the idle sway, beats (of the tempo
+    /// last danced, [`IdleBlend::set_beat_period`]; 120 BPM before any).
+    pub idle_after_beats: f64,
+    /// Length of the fade between dance and idle, beats (both ways) ...
+    pub fade_beats: f64,
+    /// ... and never shorter than this, seconds (a fast tempo must not snap the rig).
+    pub min_fade_s: f64,
+    /// Silence before the idle sway starts easing into rest, seconds.
     pub rest_after_s: f64,
-    /// Length of each fade.
-    pub fade_s: f64,
+    /// Length of the fade between idle and rest, seconds.
+    pub rest_fade_s: f64,
     /// Sound that ends a silence must last this long (a click is not music).
     pub wake_after_s: f64,
     /// Period of the idle sway.
@@ -26,9 +31,11 @@ pub struct IdleConfig {
 impl Default for IdleConfig {
     fn default() -> Self {
         Self {
-            idle_after_s: 2.0,
+            idle_after_beats: 0.25,
+            fade_beats: 0.5,
+            min_fade_s: 0.3,
             rest_after_s: 8.0,
-            fade_s: 1.5,
+            rest_fade_s: 1.5,
             wake_after_s: 0.3,
             sway_period_s: 4.0,
             sway_rad: 0.06,
@@ -59,6 +66,8 @@ pub struct IdleBlend {
     dance_w: f64,
     rest_w: f64,
     last_t: Option<f64>,
+    /// Beat period the dance-idle timings are counted in, seconds.
+    period_s: f64,
     root: Vec3,
     pose: Pose,
 }
@@ -73,9 +82,28 @@ impl IdleBlend {
             dance_w: 1.0,
             rest_w: 0.0,
             last_t: None,
+            period_s: DEFAULT_PERIOD_S,
             root: Vec3::new(0.0, 0.9, 0.0),
             pose: Pose::rest(),
         }
+    }
+
+    /// The beat period being danced (`None`: no tempo, the last one or 120 BPM stays):
+    /// how long "within a beat" is.
+    pub fn set_beat_period(&mut self, period_s: Option<f64>) {
+        if let Some(p) = period_s.filter(|p| p.is_finite() && (0.1..3.0).contains(p)) {
+            self.period_s = p;
+        }
+    }
+
+    /// Seconds from the start of a silence until the dance is half faded into the idle
+    /// sway (the state turns [`IdleState::Idle`]).
+    pub fn stop_reaction_s(&self) -> f64 {
+        self.cfg.idle_after_beats * self.period_s + 0.5 * self.fade_s()
+    }
+
+    fn fade_s(&self) -> f64 {
+        (self.cfg.fade_beats * self.period_s).max(self.cfg.min_fade_s)
     }
 
     /// Reports whether the music at time `t_s` is silent (call in time order).
@@ -108,7 +136,7 @@ impl IdleBlend {
         let dt = self.last_t.map_or(0.0, |l| (t_s - l).max(0.0));
         self.last_t = Some(t_s);
         let quiet = self.quiet_since.map_or(0.0, |q| (t_s - q).max(0.0));
-        let dance_target = if quiet >= self.cfg.idle_after_s {
+        let dance_target = if quiet >= self.cfg.idle_after_beats * self.period_s {
             0.0
         } else {
             1.0
@@ -118,16 +146,16 @@ impl IdleBlend {
         } else {
             0.0
         };
-        let step = dt / self.cfg.fade_s.max(1e-3);
-        let ease = |w: f64, target: f64| {
+        let ease = |w: f64, target: f64, fade_s: f64| {
+            let step = dt / fade_s.max(1e-3);
             if w < target {
                 (w + step).min(target)
             } else {
                 (w - step).max(target)
             }
         };
-        self.dance_w = ease(self.dance_w, dance_target);
-        self.rest_w = ease(self.rest_w, rest_target);
+        self.dance_w = ease(self.dance_w, dance_target, self.fade_s());
+        self.rest_w = ease(self.rest_w, rest_target, self.cfg.rest_fade_s);
         if frame.len() < FRAME_DIMS {
             return;
         }
@@ -152,6 +180,9 @@ impl IdleBlend {
         frame[..3].copy_from_slice(&self.root.to_array());
     }
 }
+
+/// The beat period before any tempo is known (120 BPM), seconds.
+const DEFAULT_PERIOD_S: f64 = 0.5;
 
 /// Smoothstep: fades that start and end gently.
 fn smooth(x: f64) -> f64 {
@@ -200,6 +231,33 @@ mod tests {
                 .cloned()
                 .fold(0.0, f32::max);
             assert!(d < 0.2, "jump of {d}");
+        }
+    }
+
+    #[test]
+    fn the_dance_stops_within_a_beat_of_the_music_at_any_tempo() {
+        for bpm in [60.0, 90.0, 120.0, 150.0, 200.0] {
+            let p = 60.0 / bpm;
+            let mut b = IdleBlend::new(IdleConfig::default());
+            b.set_beat_period(Some(p));
+            assert!(b.stop_reaction_s() <= p, "{bpm}: {} s", b.stop_reaction_s());
+            let mut idle_at = None;
+            for i in 0..(10 * 300) {
+                let t = i as f64 / 300.0;
+                b.observe(t, t >= 5.0);
+                let mut f = dance_frame(t);
+                b.apply(t, &mut f);
+                if t < 5.0 {
+                    assert_eq!(b.state(), IdleState::Dancing, "{bpm} at {t}");
+                } else if b.state() == IdleState::Idle && idle_at.is_none() {
+                    idle_at = Some(t);
+                }
+            }
+            let after = idle_at.map(|t| t - 5.0);
+            assert!(
+                after.is_some_and(|a| a <= p + 1e-2),
+                "{bpm}: idle {after:?} s after"
+            );
         }
     }
 

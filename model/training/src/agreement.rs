@@ -1,7 +1,7 @@
 //! How often a quantized generator picks the same token as the f32 one it came from
 //! (`mathdance quantize --agreement-data`).
 
-use crate::generator::{batch, sequences, ClipData};
+use crate::generator::{batch, first_start, sequences, ClipData};
 use candle_core::{Device, Result as CResult, Tensor};
 use nets::generator::Generator;
 
@@ -17,7 +17,7 @@ pub fn top1_agreement(
     max: usize,
 ) -> CResult<Option<f32>> {
     let cfg = a.config();
-    let mut seqs = sequences(clips, len, len);
+    let mut seqs = sequences(clips, len, len, first_start(cfg));
     seqs.truncate(max);
     if seqs.is_empty() {
         return Ok(None);

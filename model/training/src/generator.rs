@@ -8,6 +8,9 @@
 //! tokens `p_s .. p_{s+L-1}` with the music of tokens `s+1 .. s+L` (position t sees the
 //! music of the token it predicts, as [`Generator::forward`] documents) and targets
 //! `p_{s+1} .. p_{s+L}`; sequences start every `window_stride_tokens` tokens, from 0.
+//! A model with a music lead of `k` tokens gets the music of tokens `s+1−k .. s+L−k`
+//! instead (it learns to dance music it has not heard yet), and its sequences start at
+//! token `k − 1`, the first whose prediction has music.
 //!
 //! Everything a run needs to be repeated or resumed is in its output directory, which
 //! ends up a complete model folder (what [`nets::dance::DanceModel::load`] reads):
@@ -259,18 +262,30 @@ pub fn prepare_clips(
 }
 
 /// Start tokens `(clip, s)` of the sequences of `len` predictions (`len + 1` tokens) with
-/// hop `stride`, from token 0 of each clip.
-pub fn sequences(clips: &[ClipData], len: usize, stride: usize) -> Vec<(usize, usize)> {
+/// hop `stride`, from token `first` of each clip: `music_lead_tokens − 1` for a model with
+/// a music lead ([`first_start`]), so every prediction has heard real music.
+pub fn sequences(
+    clips: &[ClipData],
+    len: usize,
+    stride: usize,
+    first: usize,
+) -> Vec<(usize, usize)> {
     let stride = stride.max(1);
     let mut out = Vec::new();
     for (ci, c) in clips.iter().enumerate() {
-        let mut s = 0;
+        let mut s = first;
         while s + len < c.num_tokens() {
             out.push((ci, s));
             s += stride;
         }
     }
     out
+}
+
+/// The first start token of a training sequence for `cfg`: the first prediction whose
+/// music (token `s + 1 − lead`) exists is the one after token `lead − 1`.
+pub fn first_start(cfg: &GeneratorConfig) -> usize {
+    cfg.music_lead_tokens.saturating_sub(1)
 }
 
 /// The most frequent first token pair of `clips` (ties: the smallest pair), the seed
@@ -290,7 +305,8 @@ pub fn most_common_start(clips: &[ClipData]) -> Option<[u32; 2]> {
 
 /// A batch in tensors: music B × (L·8) × dim, genre-less inputs and targets B × L.
 pub struct Batch {
-    /// Music of the predicted tokens.
+    /// Music each prediction is conditioned on: the predicted token's own, or for a model
+    /// with a music lead the music that many tokens earlier.
     pub music: Tensor,
     /// Input upper tokens p_s..p_{s+L-1}.
     pub in_upper: Tensor,
@@ -324,7 +340,10 @@ pub fn batch(
     let mut genres = Vec::with_capacity(b);
     for &(ci, s) in seqs {
         let c = &clips[ci];
-        music.extend_from_slice(&c.music[(s + 1) * per..(s + 1 + len) * per]);
+        for t in s + 1..s + 1 + len {
+            let j = cfg.music_chunk_for(t);
+            music.extend_from_slice(&c.music[j * per..(j + 1) * per]);
+        }
         iu.extend_from_slice(&c.upper[s..s + len]);
         il.extend_from_slice(&c.lower[s..s + len]);
         tu.extend_from_slice(&c.upper[s + 1..s + 1 + len]);
@@ -490,7 +509,7 @@ pub fn train_generator(
     let ckpt_dir = out.join(CHECKPOINT_DIR);
 
     let len = tcfg.seq_tokens;
-    let seqs = sequences(train, len, tcfg.window_stride_tokens);
+    let seqs = sequences(train, len, tcfg.window_stride_tokens, first_start(&cfg));
     if seqs.is_empty() {
         return Err(GenTrainError::NoSequences {
             clips: train.len(),
@@ -498,7 +517,7 @@ pub fn train_generator(
             frames: (len + 1) * cfg.frames_per_token,
         });
     }
-    let mut val_seqs = sequences(val, len, len);
+    let mut val_seqs = sequences(val, len, len, first_start(&cfg));
     val_seqs.truncate(tcfg.val_sequences);
     let bs = tcfg.batch_size.min(seqs.len());
     let steps_per_epoch = (seqs.len() / bs).max(1);
@@ -690,6 +709,7 @@ mod tests {
             no_mamba: false,
             causal: false,
             start_token: None,
+            music_lead_tokens: 0,
             train: GeneratorTrainConfig {
                 batch_size: 4,
                 learning_rate: 1e-2,
@@ -735,7 +755,7 @@ mod tests {
         let cfg = tiny();
         let c = clip(&cfg, 20, 1);
         assert_eq!(c.num_tokens(), 20);
-        let s = sequences(std::slice::from_ref(&c), 12, 2);
+        let s = sequences(std::slice::from_ref(&c), 12, 2, 0);
         // starts 0, 2, 4, 6 (need 13 tokens: s + 12 < 20)
         assert_eq!(s, vec![(0, 0), (0, 2), (0, 4), (0, 6)]);
         let b = batch(std::slice::from_ref(&c), &s[1..2], 12, &cfg, &Device::Cpu).unwrap();
@@ -757,6 +777,22 @@ mod tests {
             5,
         );
         assert_eq!((short.upper.len(), short.music.len()), (2, 80));
+    }
+
+    #[test]
+    fn with_a_music_lead_each_prediction_gets_the_music_lead_tokens_earlier() {
+        let mut cfg = tiny();
+        cfg.music_lead_tokens = 3;
+        let c = clip(&cfg, 20, 1);
+        // The first prediction with music of its own: token 3, from chunk 0.
+        let s = sequences(std::slice::from_ref(&c), 12, 2, first_start(&cfg));
+        assert_eq!(s, vec![(0, 2), (0, 4), (0, 6)]);
+        let b = batch(std::slice::from_ref(&c), &s[..1], 12, &cfg, &Device::Cpu).unwrap();
+        let tu: Vec<u32> = b.tg_upper.flatten_all().unwrap().to_vec1().unwrap();
+        assert_eq!(tu, c.upper[3..15]);
+        let m: Vec<f32> = b.music.flatten_all().unwrap().to_vec1().unwrap();
+        let per = cfg.music_in_dim();
+        assert_eq!(m, c.music[..12 * per]); // targets 3..15 hear chunks 0..12
     }
 
     #[test]
@@ -788,7 +824,7 @@ mod tests {
             &Device::Cpu,
         )
         .unwrap();
-        let seqs = sequences(&train, 12, 12);
+        let seqs = sequences(&train, 12, 12, 0);
         let (_, acc) = evaluate(&g, &train, &seqs, 12, 4).unwrap().unwrap();
         assert!(acc >= 0.9, "next-token accuracy {acc}");
         let log = std::fs::read_to_string(dir.path().join(LOSS_LOG)).unwrap();

@@ -26,6 +26,7 @@ use model::live::{LiveConfig, LiveDance, LiveError};
 use nets::dance::{DanceModel, GenerateOptions};
 use retarget::error::one_line;
 use retarget::FRAME_DIMS;
+use std::io::Write;
 use std::sync::atomic::{AtomicU32, AtomicU64, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -131,7 +132,19 @@ pub struct LiveJob {
     /// The show's control channel: the job applies its accent to the warp and its genre
     /// to the generator, and publishes the beats the tracker hears.
     pub control: Option<ShowControl>,
+    /// Where to write the pipeline's state every [`STATE_LOG_EVERY_S`] of audio (CSV:
+    /// [`STATE_LOG_HEADER`]): what the tracker heard and what the rig was doing, for
+    /// reaction times and for an operator asking why the dance did what it did.
+    pub state_log: Option<Box<dyn Write + Send>>,
 }
+
+/// Columns of [`LiveJob::state_log`]: audio time heard, seconds; the tempo danced
+/// (empty: none yet); the tracker's confidence; the nominal delay, seconds; dancing,
+/// idle or resting; beats heard; frames produced.
+pub const STATE_LOG_HEADER: &str = "audio_s,tempo_bpm,confidence,delay_s,state,beats,frames";
+
+/// Audio between two rows of the state log, seconds.
+pub const STATE_LOG_EVERY_S: f64 = 0.05;
 
 impl LiveJob {
     /// Runs the pipeline until the input ends (or `max_s`), emitting 30 fps frames of the
@@ -146,8 +159,10 @@ impl LiveJob {
             counters,
             report,
             control,
+            state_log,
         } = self;
         let mut rep = LiveReport::default();
+        let mut log = StateLog::new(state_log);
         let result = run_pipeline(
             source.as_mut(),
             load_model,
@@ -157,8 +172,10 @@ impl LiveJob {
             &counters,
             control.as_ref(),
             &mut rep,
+            &mut log,
             em,
         );
+        log.finish();
         if rep.input_latency.count() > 0 {
             tracing::info!(
                 median_ms = rep.input_latency.quantile(0.5).map(|s| s * 1e3),
@@ -184,6 +201,7 @@ fn run_pipeline(
     counters: &LiveCounters,
     control: Option<&ShowControl>,
     rep: &mut LiveReport,
+    log: &mut StateLog,
     em: &mut Emitter,
 ) -> Result<(), JobError> {
     let model = load_model().map_err(JobError)?;
@@ -287,12 +305,66 @@ fn run_pipeline(
         rep.frames = dance.frames();
         rep.warp = dance.warp_stats();
         rep.beats = dance.beats();
+        log.row(audio_s, &dance);
         if !out.is_empty() {
             em.emit(std::mem::take(&mut out))?;
             out = Vec::with_capacity(16 * FRAME_DIMS);
         }
     }
     Ok(())
+}
+
+/// The state log's writer: a row every [`STATE_LOG_EVERY_S`] of audio; a write error
+/// is reported once and ends the log, never the show.
+struct StateLog {
+    out: Option<Box<dyn Write + Send>>,
+    next_s: f64,
+}
+
+impl StateLog {
+    fn new(out: Option<Box<dyn Write + Send>>) -> Self {
+        let mut log = Self { out, next_s: 0.0 };
+        log.write(|w| writeln!(w, "{STATE_LOG_HEADER}"));
+        log
+    }
+
+    fn row(&mut self, audio_s: f64, dance: &LiveDance) {
+        if self.out.is_none() || audio_s < self.next_s {
+            return;
+        }
+        self.next_s = (audio_s / STATE_LOG_EVERY_S).floor() * STATE_LOG_EVERY_S + STATE_LOG_EVERY_S;
+        let tempo = dance
+            .tempo_bpm()
+            .map_or(String::new(), |t| format!("{t:.2}"));
+        let state = match dance.idle_state() {
+            IdleState::Dancing => "dancing",
+            IdleState::Idle => "idle",
+            IdleState::Resting => "resting",
+        };
+        self.write(|w| {
+            writeln!(
+                w,
+                "{audio_s:.3},{tempo},{:.3},{:.3},{state},{},{}",
+                dance.beat_confidence(),
+                dance.delay_s(),
+                dance.beats(),
+                dance.frames()
+            )
+        });
+    }
+
+    fn finish(&mut self) {
+        self.write(|w| w.flush());
+    }
+
+    fn write(&mut self, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) {
+        if let Some(w) = self.out.as_mut() {
+            if let Err(e) = f(w.as_mut()) {
+                tracing::warn!("the live state log stopped: {e}");
+                self.out = None;
+            }
+        }
+    }
 }
 
 /// Audio time of the sound in the room now, seconds, on the samples' timeline: the
@@ -366,6 +438,7 @@ mod tests {
         let clock = SimClock::new();
         let counters = Arc::new(LiveCounters::default());
         let report = Arc::new(Mutex::new(LiveReport::default()));
+        let state_log = Arc::new(Mutex::new(Vec::new()));
         let job = LiveJob {
             source: Box::new(Unplugged {
                 t: 0,
@@ -378,6 +451,7 @@ mod tests {
             counters: counters.clone(),
             report: report.clone(),
             control: None,
+            state_log: Some(Box::new(SharedLog(state_log.clone()))),
         };
         let mut worker = MotionWorker::spawn("test-live", 64, move |em| job.run(em)).unwrap();
         worker.prefetch(1, Duration::from_secs(60)).unwrap();
@@ -413,6 +487,31 @@ mod tests {
             r.latency.count() > 10 && (r.audio_s - 8.0).abs() < 0.1,
             "{r:?}"
         );
+        // The state log kept every 50 ms up to the failure, the 120 BPM drum tracked.
+        let text = String::from_utf8(state_log.lock().unwrap().clone()).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some(STATE_LOG_HEADER));
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert!((150..=162).contains(&rows.len()), "{} rows", rows.len());
+        let last = &rows[rows.len() - 1];
+        let tempo: f64 = last[1].parse().unwrap();
+        assert!(
+            (tempo - 120.0).abs() < 5.0 && last[4] == "dancing",
+            "{last:?}"
+        );
+    }
+
+    /// A state log the test reads back.
+    struct SharedLog(Arc<Mutex<Vec<u8>>>);
+
+    impl Write for SharedLog {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
     }
 
     /// Samples of a 120 BPM drum-like signal at 16 kHz.
@@ -481,6 +580,7 @@ mod tests {
             counters: Arc::new(LiveCounters::default()),
             report: report.clone(),
             control: None,
+            state_log: None,
         };
         let mut worker =
             MotionWorker::spawn("test-live-mic", 1 << 16, move |em| job.run(em)).unwrap();
