@@ -318,21 +318,24 @@ fn run_pipeline(
 /// is reported once and ends the log, never the show.
 struct StateLog {
     out: Option<Box<dyn Write + Send>>,
-    next_s: f64,
+    /// The period the next row belongs to.
+    next_k: u64,
 }
 
 impl StateLog {
     fn new(out: Option<Box<dyn Write + Send>>) -> Self {
-        let mut log = Self { out, next_s: 0.0 };
+        let mut log = Self { out, next_k: 0 };
         log.write(|w| writeln!(w, "{STATE_LOG_HEADER}"));
         log
     }
 
     fn row(&mut self, audio_s: f64, dance: &LiveDance) {
-        if self.out.is_none() || audio_s < self.next_s {
+        // Counted in whole periods, with a nanosecond's slack for the sum of reads.
+        let k = (audio_s / STATE_LOG_EVERY_S + 1e-6).floor() as u64;
+        if self.out.is_none() || k < self.next_k {
             return;
         }
-        self.next_s = (audio_s / STATE_LOG_EVERY_S).floor() * STATE_LOG_EVERY_S + STATE_LOG_EVERY_S;
+        self.next_k = k + 1;
         let tempo = dance
             .tempo_bpm()
             .map_or(String::new(), |t| format!("{t:.2}"));
