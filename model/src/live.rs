@@ -337,6 +337,62 @@ impl<'m> LiveDance<'m> {
 mod tests {
     use super::*;
 
+    /// The committed candidate generator (6-token music lead) with its tokenizer, as one
+    /// model folder.
+    fn lead_candidate(dir: &std::path::Path) -> DanceModel {
+        let w = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/candidates");
+        for (sub, file) in [
+            ("tokenizer-velocity-cmu", "tokenizer.toml"),
+            ("tokenizer-velocity-cmu", "norm.json"),
+            ("tokenizer-velocity-cmu", "tokenizer.safetensors"),
+            ("generator-lead6-cmu", "generator.toml"),
+            ("generator-lead6-cmu", "generator.gguf"),
+        ] {
+            std::fs::copy(w.join(sub).join(file), dir.join(file)).unwrap();
+        }
+        DanceModel::load(dir).unwrap()
+    }
+
+    #[test]
+    fn the_lead_candidate_dances_a_120_bpm_drum_at_most_a_beat_late() {
+        let dir = tempfile::tempdir().unwrap();
+        let model = lead_candidate(dir.path());
+        assert_eq!(model.music_lead_tokens(), 6);
+        let cfg = LiveConfig::for_latency(0.03);
+        let mut live = LiveDance::new(&model, 16_000, &GenerateOptions::default(), cfg).unwrap();
+        let (mut out, mut samples) = (Vec::new(), Vec::new());
+        let reads = 1200; // 12 s in 10-ms reads
+        for k in 0..reads {
+            samples.clear();
+            for i in 0..160 {
+                let t = (k * 160 + i) as f32 / 16_000.0;
+                let beat = (t * 2.0).fract();
+                samples.push(
+                    0.5 * (-beat * 30.0).exp() * (t * 400.0).sin() + 0.05 * (t * 1300.0).sin(),
+                );
+            }
+            let audio_s = (k + 1) as f64 * 0.01;
+            live.push(&samples, audio_s, audio_s, false, &mut || {}, &mut out)
+                .unwrap();
+        }
+        let tempo = live.tempo_bpm().unwrap();
+        assert!((tempo - 120.0).abs() < 3.0, "tempo {tempo}");
+        // Without the lead the same drum is danced 4 beats late.
+        let beat_s = 60.0 / tempo;
+        assert!(
+            live.delay_s() <= beat_s + 1e-9,
+            "delay {} s",
+            live.delay_s()
+        );
+        assert!(cfg.delay_s(Some(0.5)) >= 2.0 - 1e-9);
+        assert!(out.iter().all(|x| x.is_finite()));
+        assert!(
+            out.len() / FRAME_DIMS >= 12 * 30,
+            "{} frames",
+            out.len() / FRAME_DIMS
+        );
+    }
+
     #[test]
     fn a_music_lead_shortens_the_nominal_delay_by_whole_beats() {
         let plain = LiveConfig::for_latency(0.05);
