@@ -6,7 +6,8 @@ use glam::{Mat3, Vec3};
 use retarget::motion::Pose;
 use retarget::FRAME_DIMS;
 
-/// Timings of the idle behaviour, seconds.
+/// Timings of the idle behaviour: the dance-idle fade in beats (a dancer stops within
+/// one), the rest in seconds, as each field says.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdleConfig {
     /// Silence before the dance starts easing into the idle sway, beats (of the tempo
