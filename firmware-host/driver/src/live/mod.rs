@@ -28,7 +28,9 @@ use retarget::error::one_line;
 use retarget::FRAME_DIMS;
 use std::io::Write;
 use std::sync::atomic::{AtomicU32, AtomicU64, AtomicU8, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
 use std::time::Instant;
 
 /// Live figures shared with the status line (lock-free).
@@ -314,60 +316,123 @@ fn run_pipeline(
     Ok(())
 }
 
-/// The state log's writer: a row every [`STATE_LOG_EVERY_S`] of audio; a write error
-/// is reported once and ends the log, never the show.
+/// Rows queued between the model thread and the state log's writer (≈ 100 s).
+const STATE_LOG_QUEUE_ROWS: usize = 2048;
+
+/// One row of the state log, fixed-size so queueing it never allocates.
+#[derive(Debug, Clone, Copy)]
+struct StateRow {
+    audio_s: f64,
+    tempo_bpm: Option<f64>,
+    confidence: f32,
+    delay_s: f64,
+    state: IdleState,
+    beats: u64,
+    frames: usize,
+}
+
+/// The state log: a row every [`STATE_LOG_EVERY_S`] of audio, queued to its own writer
+/// thread (as telemetry is) so the model thread never waits on a disk; a full queue
+/// drops the row (counted), and a write error ends the log, never the show.
 struct StateLog {
-    out: Option<Box<dyn Write + Send>>,
+    tx: Option<SyncSender<StateRow>>,
+    thread: Option<JoinHandle<()>>,
     /// The period the next row belongs to.
     next_k: u64,
+    dropped: u64,
 }
 
 impl StateLog {
     fn new(out: Option<Box<dyn Write + Send>>) -> Self {
-        let mut log = Self { out, next_k: 0 };
-        log.write(|w| writeln!(w, "{STATE_LOG_HEADER}"));
+        let mut log = Self {
+            tx: None,
+            thread: None,
+            next_k: 0,
+            dropped: 0,
+        };
+        let Some(w) = out else {
+            return log;
+        };
+        let (tx, rx) = sync_channel(STATE_LOG_QUEUE_ROWS);
+        match std::thread::Builder::new()
+            .name("mathdance-state-log".into())
+            .spawn(move || {
+                if let Err(e) = write_state_rows(w, rx) {
+                    tracing::warn!("the live state log stopped: {e}");
+                }
+            }) {
+            Ok(t) => {
+                log.tx = Some(tx);
+                log.thread = Some(t);
+            }
+            Err(e) => tracing::warn!("no live state log: {e}"),
+        }
         log
     }
 
     fn row(&mut self, audio_s: f64, dance: &LiveDance) {
         // Counted in whole periods, with a nanosecond's slack for the sum of reads.
         let k = (audio_s / STATE_LOG_EVERY_S + 1e-6).floor() as u64;
-        if self.out.is_none() || k < self.next_k {
+        let Some(tx) = &self.tx else {
+            return;
+        };
+        if k < self.next_k {
             return;
         }
         self.next_k = k + 1;
-        let tempo = dance
-            .tempo_bpm()
-            .map_or(String::new(), |t| format!("{t:.2}"));
-        let state = match dance.idle_state() {
+        let row = StateRow {
+            audio_s,
+            tempo_bpm: dance.tempo_bpm(),
+            confidence: dance.beat_confidence(),
+            delay_s: dance.delay_s(),
+            state: dance.idle_state(),
+            beats: dance.beats(),
+            frames: dance.frames(),
+        };
+        match tx.try_send(row) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => self.dropped += 1,
+            Err(TrySendError::Disconnected(_)) => self.tx = None,
+        }
+    }
+
+    /// Ends the log: the writer drains the queue and flushes.
+    fn finish(&mut self) {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            if t.join().is_err() {
+                tracing::warn!("the live state log's writer panicked");
+            }
+        }
+        if self.dropped > 0 {
+            tracing::warn!(
+                rows = self.dropped,
+                "live state log rows dropped (disk too slow)"
+            );
+        }
+    }
+}
+
+/// The state log's writer thread: the header, then every row until the queue closes.
+fn write_state_rows(mut w: Box<dyn Write + Send>, rx: Receiver<StateRow>) -> std::io::Result<()> {
+    writeln!(w, "{STATE_LOG_HEADER}")?;
+    for r in rx {
+        write!(w, "{:.3},", r.audio_s)?;
+        if let Some(t) = r.tempo_bpm {
+            write!(w, "{t:.2}")?;
+        }
+        let state = match r.state {
             IdleState::Dancing => "dancing",
             IdleState::Idle => "idle",
             IdleState::Resting => "resting",
         };
-        self.write(|w| {
-            writeln!(
-                w,
-                "{audio_s:.3},{tempo},{:.3},{:.3},{state},{},{}",
-                dance.beat_confidence(),
-                dance.delay_s(),
-                dance.beats(),
-                dance.frames()
-            )
-        });
+        writeln!(
+            w,
+            ",{:.3},{:.3},{state},{},{}",
+            r.confidence, r.delay_s, r.beats, r.frames
+        )?;
     }
-
-    fn finish(&mut self) {
-        self.write(|w| w.flush());
-    }
-
-    fn write(&mut self, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) {
-        if let Some(w) = self.out.as_mut() {
-            if let Err(e) = f(w.as_mut()) {
-                tracing::warn!("the live state log stopped: {e}");
-                self.out = None;
-            }
-        }
-    }
+    w.flush()
 }
 
 /// Audio time of the sound in the room now, seconds, on the samples' timeline: the
