@@ -162,8 +162,9 @@ fn run_tokenizer(a: TokenizerArgs) -> Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct GeneratorArgs {
     /// Dataset folder with music (FineDance layout, `mathdance data synth` or `data
-    /// accompany` output). Repeat to train on several together; a folder given twice
-    /// counts twice (oversampling a small real corpus beside a large procedural one).
+    /// accompany` output). Repeat to train on several together; a folder given k times
+    /// has its training clips k times (oversampling a small real corpus beside a large
+    /// procedural one), its validation clips once.
     #[arg(long, required = true)]
     pub data: Vec<PathBuf>,
     /// Trained tokenizer folder (tokenizer.toml, norm.json, tokenizer.safetensors); its
@@ -252,7 +253,16 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
             .context("progress bar template")?,
     );
     let (mut train, mut val) = (Vec::new(), Vec::new());
+    // Each folder is read and prepared once; one named k times gives its training clips
+    // k times, its held-out clips once (as `train tokenizer --data`).
+    let mut folders: Vec<(&PathBuf, usize)> = Vec::new();
     for dir in &a.data {
+        match folders.iter_mut().find(|(d, _)| *d == dir) {
+            Some((_, k)) => *k += 1,
+            None => folders.push((dir, 1)),
+        }
+    }
+    for (dir, times) in folders {
         let data = Dataset::open(
             dir,
             &DatasetOptions {
@@ -286,7 +296,11 @@ fn run_generator(a: GeneratorArgs) -> Result<()> {
             }
             Ok(clips)
         };
-        train.extend(prep(S::Train, "training")?);
+        let clips = prep(S::Train, "training")?;
+        for _ in 1..times {
+            train.extend(clips.iter().cloned());
+        }
+        train.extend(clips);
         val.extend(prep(S::Val, "validation")?);
     }
     if train.is_empty() {
