@@ -14,6 +14,7 @@ pub mod balance;
 pub mod body;
 pub mod bvh;
 pub mod collision;
+pub mod dance_in;
 pub mod error;
 pub mod fk;
 pub mod limits;

@@ -4,8 +4,8 @@
 //! For each frame, the dancer's forward kinematics gives every joint's position and
 //! global rotation. Each [`Limb`] (upper arm, forearm, thigh, shin, sole, head, …) is a
 //! direction — a bone vector or an axis of a joint's frame — expressed in an anchor
-//! frame: the chest (`spine3`) for arms and head, the pelvis for legs. The rig's servos
-//! that drive that limb (one or two, chained) are then solved **analytically** so the
+//! frame: the chest (`spine3`) for arms and head, the pelvis for legs — on a standing rig,
+//! the pelvis's heading alone (see below). The rig's servos that drive that limb (one or two, chained) are then solved **analytically** so the
 //! robot's limb, computed from its own URDF-style geometry, points the same way:
 //!
 //! - two servos (shoulder roll+pitch, hip roll+pitch after hip yaw, ankle pitch+roll,
@@ -24,12 +24,24 @@
 //! used) and to the rig's axis layout (the URDF axes are used as they are), which is
 //! what GMR's body-frame matching aims for, without an iterative IK in the 30 fps path.
 //!
+//! # Standing rigs: legs in the upright frame
+//! A standing rig's trunk is held upright (the balance stage's frame), while a dancer's
+//! pelvis tilts: real dancers lean the whole trunk forward over straight legs. Measured
+//! against the tilted pelvis, straight legs become legs swung forward under an upright
+//! trunk, the feet ahead of the centre of mass, and the rig falls (CMU's salsa takes
+//! start so: pelvis tilted ~35°, hips flexed the other way). So on a standing rig the
+//! legs (and the torso limb) are measured in the pelvis's *heading* frame — vertical up,
+//! facing where the pelvis faces — and the rig's legs take the dancer's legs' directions
+//! in the world; the trunk's lean is what an upright rig without a waist cannot show.
+//! Mounted rigs keep the pelvis frame.
+//!
 //! # Rest pose
 //! The rig's zero pose is the SMPL rest pose. Where the rig's rest geometry does not
 //! point exactly like the SMPL rest skeleton, a constant per-limb alignment rotation
 //! (dancer rest direction → rig rest direction) is applied to the target, so the rest
 //! pose maps exactly to every servo's zero.
 
+use crate::body::Support;
 use crate::fk::{forward_kinematics_into, FkFrame};
 use crate::limits::LimitFilter;
 use crate::motion::{Motion, Pose};
@@ -220,15 +232,32 @@ pub struct Retargeter {
     rot: Vec<Mat3>,
     pos: Vec<Vec3>,
     prev: Vec<f32>,
+    legs: LegAnchor,
+}
+
+/// The frame a dancer's limb direction is measured in (see [`Retargeter::new`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LegAnchor {
+    /// The pelvis's own frame, tilt included.
+    Pelvis,
+    /// The pelvis's heading only (vertical up): for a standing rig, whose trunk is held
+    /// upright.
+    Heading,
 }
 
 /// The dancer's direction for `limb` in its anchor frame (unit; `None` if degenerate).
-fn human_direction(limb: Limb, fk: &FkFrame) -> Option<Vec3> {
+fn human_direction(limb: Limb, fk: &FkFrame, legs: LegAnchor) -> Option<Vec3> {
     let v = match limb.vector() {
         LimbVector::Bone(a, b) => fk.positions[b] - fk.positions[a],
         LimbVector::FrameAxis(j, axis) => fk.global[j] * axis,
     };
-    let anchor = fk.global[limb.anchor_joint()];
+    let mut anchor = fk.global[limb.anchor_joint()];
+    if legs == LegAnchor::Heading && !limb.is_upper_body() {
+        let forward = anchor * Vec3::Z;
+        if forward.x.abs() + forward.z.abs() > 1e-6 {
+            anchor = Mat3::from_rotation_y(forward.x.atan2(forward.z));
+        }
+    }
     let h = anchor.transpose() * v;
     let n = h.length();
     (n.is_finite() && n > 1e-9).then(|| h / n)
@@ -381,6 +410,11 @@ impl Retargeter {
             rot: rot0,
             pos: pos0,
             prev: vec![0.0; n],
+            legs: if rig.support == Support::Standing {
+                LegAnchor::Heading
+            } else {
+                LegAnchor::Pelvis
+            },
         }
     }
 
@@ -454,7 +488,7 @@ impl Retargeter {
 
     fn solve_limb(&mut self, l: usize, out: &mut [f32]) {
         let ls = &self.limbs[l];
-        let Some(h) = human_direction(ls.limb, &self.fk) else {
+        let Some(h) = human_direction(ls.limb, &self.fk, self.legs) else {
             return;
         };
         let anchor = ls.rig_anchor.map_or(Mat3::IDENTITY, |a| self.rot[a]);
@@ -561,7 +595,7 @@ impl Retargeter {
             forward_kinematics_into(&self.skel, pose.root, &pose.local, &mut fk);
             self.kin.forward(angles.frame(t), &mut rot, &mut pos);
             for (k, ls) in self.limbs.iter().enumerate() {
-                let Some(h) = human_direction(ls.limb, &fk) else {
+                let Some(h) = human_direction(ls.limb, &fk, self.legs) else {
                     continue;
                 };
                 let last = ls.servos[ls.n - 1];

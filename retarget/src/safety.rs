@@ -14,6 +14,7 @@
 
 use crate::balance::{Balance, BalanceConfig, BalanceReport};
 use crate::collision::{CollisionReport, SelfCollision};
+use crate::dance_in::DanceIn;
 use crate::limits::LimitFilter;
 use crate::mapping::{Angles, Retargeter};
 use crate::motion::{Motion, Pose};
@@ -340,8 +341,9 @@ impl BodySafety {
     }
 }
 
-/// Retarget a whole clip through the limit filter and the safety stage (what a show
-/// commands, frame for frame), starting from the rest pose; with the stage's figures.
+/// Retarget a whole clip through the dance-in, the limit filter and the safety stage
+/// (what a show commands, frame for frame), starting from the rest pose; with the
+/// stage's figures.
 pub fn safe_motion_deg(
     retargeter: &mut Retargeter,
     m: &Motion,
@@ -350,8 +352,10 @@ pub fn safe_motion_deg(
     let rig = retargeter.rig().clone();
     let n = rig.servos.len();
     let fps = m.fps();
+    let rest = rig.rest_pose_deg();
     let mut filter = LimitFilter::new(&rig, 1.0 / fps);
-    filter.reset(&rig.rest_pose_deg());
+    filter.reset(&rest);
+    let mut dance_in = DanceIn::new(fps);
     let mut safety = BodySafety::new(&rig, SafetyConfig { fps, ..cfg })?;
     retargeter.reset();
     let mut raw = vec![0.0; n];
@@ -360,6 +364,7 @@ pub fn safe_motion_deg(
     for t in 0..m.num_frames() {
         pose.set_from_frame(m.frame(t));
         retargeter.frame_deg(&pose, &mut raw);
+        dance_in.apply(&rest, &mut raw);
         let out = &mut data[t * n..(t + 1) * n];
         filter.apply(&raw, out);
         safety.apply(out);

@@ -242,3 +242,39 @@ fn twist_drives_follow_hip_rotation_and_spine_turn() {
     assert!(angle_of(&puppet, &out, "left_shoulder_pitch").abs() < 0.1);
     assert!(angle_of(&puppet, &out, "head_pan").abs() < 0.1);
 }
+
+/// A dancer leaning the whole trunk forward over straight legs: the pelvis tilted 35°,
+/// the hips flexed back by as much, so the legs hang straight down in the world.
+fn forward_lean_on_straight_legs() -> Pose {
+    let lean = 35f32.to_radians();
+    let mut p = Pose::rest();
+    p.root = Vec3::new(0.0, 0.9, 0.0);
+    p.local[Joint::Pelvis.index()] = Mat3::from_rotation_y(0.7) * Mat3::from_rotation_x(lean);
+    p.local[Joint::LeftHip.index()] = Mat3::from_rotation_x(-lean);
+    p.local[Joint::RightHip.index()] = Mat3::from_rotation_x(-lean);
+    p
+}
+
+#[test]
+fn a_standing_rig_keeps_legs_straight_under_a_leaning_trunk_and_a_mounted_one_follows_the_pelvis() {
+    let standing = rig("humanoid20.toml");
+    let out = retarget_pose(&standing, &forward_lean_on_straight_legs());
+    for s in [
+        "left_hip_pitch",
+        "right_hip_pitch",
+        "left_knee",
+        "right_knee",
+    ] {
+        let a = angle_of(&standing, &out, s);
+        assert!(a.abs() < 2.0, "standing {s} = {a}");
+    }
+    // The same rig hung from a stand measures the legs against the tilted pelvis: the
+    // hips flex by the lean.
+    let mut mounted = standing.clone();
+    mounted.support = retarget::Support::Mounted;
+    let out = retarget_pose(&mounted, &forward_lean_on_straight_legs());
+    for s in ["left_hip_pitch", "right_hip_pitch"] {
+        let a = angle_of(&mounted, &out, s);
+        assert!((a.abs() - 35.0).abs() < 3.0, "mounted {s} = {a}");
+    }
+}

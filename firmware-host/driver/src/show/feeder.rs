@@ -1,7 +1,8 @@
 //! SMPL frames → timestamped servo targets: retargeting, limits, body safety and timing.
 //!
-//! Each 30 fps SMPL frame is mapped onto the rig ([`Retargeter`]), passed through the
-//! rig's limits ([`LimitFilter`]: soft saturation, velocity/acceleration braking and a
+//! Each 30 fps SMPL frame is mapped onto the rig ([`Retargeter`]), eased in from the rest
+//! pose over the show's first second ([`DanceIn`]: a standing rig cannot take a step into
+//! a far first pose at full servo speed), passed through the rig's limits ([`LimitFilter`]: soft saturation, velocity/acceleration braking and a
 //! two-stage smoothing with exactly one frame of lag), then through the body-safety stage
 //! ([`BodySafety`]: self-collision, then balance for a standing rig — the last change to
 //! a target before the output loop's guard) and stamped with the audio time it
@@ -11,6 +12,7 @@
 //! at each tick the pose for `now + actuator_latency`.
 
 use crate::output::{TimedTargets, TooManyServos};
+use retarget::dance_in::DanceIn;
 use retarget::limits::LimitFilter;
 use retarget::mapping::Retargeter;
 use retarget::rig::Rig;
@@ -36,6 +38,7 @@ pub enum FeederError {
 pub struct Feeder {
     retargeter: Retargeter,
     filter: LimitFilter,
+    dance_in: DanceIn,
     safety: BodySafety,
     last_safety: FrameSafety,
     pose: Pose,
@@ -73,6 +76,7 @@ impl Feeder {
         Ok(Self {
             retargeter,
             filter,
+            dance_in: DanceIn::new(fps),
             safety,
             last_safety: FrameSafety::default(),
             pose: Pose::rest(),
@@ -111,6 +115,7 @@ impl Feeder {
                 *r = rest + self.energy * (*r - rest);
             }
         }
+        self.dance_in.apply(&self.rest, &mut self.raw);
         self.filter.apply(&self.raw, &mut self.out);
         let was_standing_safe = self.safety.in_safe_stand();
         self.last_safety = self.safety.apply(&mut self.out);
