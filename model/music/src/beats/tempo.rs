@@ -18,6 +18,11 @@ const COMB_TERMS: usize = 4;
 /// accented level: at 0.35 the tracker doubled three in four songs under 100 BPM of the
 /// procedural corpus (0.9: tempo right on 80 % of 184 clips instead of 71 %, offline).
 pub(crate) const DOUBLE_RATIO: f32 = 0.9;
+/// A pulse at 2/3 or 3/4 of the winning tempo takes its place when its fit (the cubed
+/// metrical product, prior aside) is at least this fraction of the winner's. Measured on
+/// GTZAN (100 excerpts with human beats; `docs/decisions/2026-12-22-tempo-ternary-check.md`):
+/// 1.0 gained offline F 0.795 → 0.823, online 0.719 → 0.733; 0.8 gained less, 0.6 lost.
+const TERNARY_MARGIN: f32 = 1.0;
 /// Coarse grid step in BPM, then a fine search around the best.
 const COARSE_STEP: f32 = 0.5;
 
@@ -173,7 +178,10 @@ pub(crate) fn refine_period(acf: &[f32], period: f32, max_lag: f32) -> Option<f3
 /// mean scores zero for a candidate whose own period does not repeat (double the tempo
 /// of a plain pulse), and the bar term rejects pulses that do not divide the bar (the
 /// 3:2 and 4:3 errors of syncopated and shuffled patterns, whose strongest onsets can
-/// repeat every dotted eighth). The confidence is the winning geometric mean times how
+/// repeat every dotted eighth). Where the prior still lets such a pulse win (it leans to
+/// 120 BPM, and a slow shuffle's two-triplet pulse sits nearer), a pulse at 2/3 or 3/4 of
+/// the winner that fits at least as well without the prior takes its place
+/// ([`TERNARY_MARGIN`]). The confidence is the winning geometric mean times how
 /// much the winner stands out from the mean over all tempi, square-rooted, in `[0, 1]`.
 pub(crate) fn metrical_tempo(acf: &[f32], fps: f32, max_valid_lag: f32) -> TempoEstimate {
     let none = TempoEstimate {
@@ -205,6 +213,18 @@ pub(crate) fn metrical_tempo(acf: &[f32], fps: f32, max_valid_lag: f32) -> Tempo
         let s = metrical_prior(bpm).powi(3) * metrical_cubed(acf, scale, 60.0 * fps / bpm);
         if s > best.1 {
             best = (bpm, s);
+        }
+    }
+    // The 3:2 and 4:3 check: a slower pulse two thirds or three quarters of the winner's
+    // tempo that fits the envelope at least as well, prior aside, is the beat (a shuffle's
+    // two-triplet pulse or a dotted-eighth figure beat the prior's pull to 120 BPM).
+    let fit = |bpm: f32| metrical_cubed(acf, scale, 60.0 * fps / bpm);
+    let own = fit(best.0);
+    for ratio in [2.0 / 3.0, 0.75] {
+        let slower = best.0 * ratio;
+        if slower >= MIN_BPM && fit(slower) >= TERNARY_MARGIN * own {
+            best = (slower, metrical_prior(slower).powi(3) * fit(slower));
+            break;
         }
     }
     let top = best.1.cbrt();
