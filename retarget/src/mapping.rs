@@ -5,8 +5,9 @@
 //! global rotation. Each [`Limb`] (upper arm, forearm, thigh, shin, sole, head, …) is a
 //! direction — a bone vector or an axis of a joint's frame — expressed in an anchor
 //! frame: the chest (`spine3`) for arms and head, the pelvis for legs — on a standing rig,
-//! the pelvis's heading alone (see below). The rig's servos that drive that limb (one or two, chained) are then solved **analytically** so the
-//! robot's limb, computed from its own URDF-style geometry, points the same way:
+//! the pelvis's heading alone (see below). The rig's servos that drive that limb (one or
+//! two, chained) are then solved **analytically** so the robot's limb, computed from its
+//! own URDF-style geometry, points the same way:
 //!
 //! - two servos (shoulder roll+pitch, hip roll+pitch after hip yaw, ankle pitch+roll,
 //!   head pan+tilt): Paden–Kahan subproblem 2, `R(ω₁,θ₁)·R(ω₂,θ₂)·p = q`, exact when
@@ -235,7 +236,7 @@ pub struct Retargeter {
     legs: LegAnchor,
 }
 
-/// The frame a dancer's limb direction is measured in (see [`Retargeter::new`]).
+/// The frame a dancer's leg directions are measured in (module docs, "Standing rigs").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum LegAnchor {
     /// The pelvis's own frame, tilt included.

@@ -2,8 +2,9 @@
 //!
 //! Each 30 fps SMPL frame is mapped onto the rig ([`Retargeter`]), eased in from the rest
 //! pose over the show's first second ([`DanceIn`]: a standing rig cannot take a step into
-//! a far first pose at full servo speed), passed through the rig's limits ([`LimitFilter`]: soft saturation, velocity/acceleration braking and a
-//! two-stage smoothing with exactly one frame of lag), then through the body-safety stage
+//! a far first pose at full servo speed), passed through the rig's limits
+//! ([`LimitFilter`]: soft saturation, velocity/acceleration braking and a two-stage
+//! smoothing with exactly one frame of lag), then through the body-safety stage
 //! ([`BodySafety`]: self-collision, then balance for a standing rig — the last change to
 //! a target before the output loop's guard) and stamped with the audio time it
 //! belongs to. The filter's one-frame lag is compensated here: the filter's output for
