@@ -270,3 +270,47 @@ pub fn estimate_tempo(onset: &[f32], fps: f32) -> TempoEstimate {
     }
     est
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An onset envelope at `fps`: a hit of `strength` every `period_s` from `offset_s`,
+    /// added over `seconds`.
+    fn hits(env: &mut [f32], fps: f32, period_s: f32, offset_s: f32, strength: f32) {
+        let mut t = offset_s;
+        while ((t * fps).round() as usize) < env.len() {
+            env[(t * fps).round() as usize] += strength;
+            t += period_s;
+        }
+    }
+
+    #[test]
+    fn a_slow_shuffle_is_tracked_at_its_beat_not_at_its_two_triplet_pulse() {
+        // 70 BPM, long–short swing: the beat, and the last triplet of each beat.
+        let (fps, beat) = (100.0, 60.0 / 70.0);
+        let mut env = vec![0.0f32; 30 * 100];
+        hits(&mut env, fps, beat, 0.5, 1.0);
+        hits(&mut env, fps, beat, 0.5 + beat * 2.0 / 3.0, 0.8);
+        let est = estimate_tempo(&env, fps);
+        assert!((est.bpm / 70.0 - 1.0).abs() < 0.02, "{est:?}");
+        // The comb alone, prior included, prefers the 105-BPM pulse: the check decides.
+        let acf = autocorrelation(&detrend(&env, fps), max_lag(fps));
+        let scale = 1.0 / acf[0];
+        let with_prior =
+            |bpm: f32| metrical_prior(bpm).powi(3) * metrical_cubed(&acf, scale, 60.0 * fps / bpm);
+        assert!(with_prior(105.0) > with_prior(70.0));
+    }
+
+    #[test]
+    fn a_plain_pulse_is_not_slowed_by_the_check() {
+        for bpm in [90.0f32, 120.0, 150.0] {
+            let fps = 100.0;
+            let mut env = vec![0.0f32; 30 * 100];
+            hits(&mut env, fps, 60.0 / bpm, 0.3, 1.0);
+            hits(&mut env, fps, 4.0 * 60.0 / bpm, 0.3, 0.5); // the bar's downbeat
+            let est = estimate_tempo(&env, fps);
+            assert!((est.bpm / bpm - 1.0).abs() < 0.02, "{bpm}: {est:?}");
+        }
+    }
+}
