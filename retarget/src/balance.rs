@@ -217,10 +217,10 @@ fn wrap_pi(a: f32) -> f32 {
     x
 }
 
-/// Yaw of a foot frame: the heading of its +Z axis about the vertical.
+/// Yaw of a foot frame: the heading of its +Z axis about the vertical (0 for a foot
+/// pointing straight up or down).
 fn yaw_of(r: Mat3) -> f32 {
-    let fwd = r * Vec3::Z;
-    fwd.x.atan2(fwd.z)
+    crate::rotation::heading_rad(&r).unwrap_or(0.0)
 }
 
 /// One leg: its sole and the joints from the trunk down to the foot.

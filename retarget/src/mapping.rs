@@ -48,7 +48,7 @@ use crate::limits::LimitFilter;
 use crate::motion::{Motion, Pose};
 use crate::rig::{Drive, Limb, LimbVector, Rig};
 use crate::rig_error::RigError;
-use crate::rotation::{quat_from_mat3, twist_angle};
+use crate::rotation::{heading_rad, quat_from_mat3, twist_angle};
 use crate::skeleton::{Joint, Skeleton, NUM_JOINTS};
 use glam::{Mat3, Quat, Vec3};
 use std::io::Write;
@@ -234,6 +234,8 @@ pub struct Retargeter {
     pos: Vec<Vec3>,
     prev: Vec<f32>,
     legs: LegAnchor,
+    /// This frame's [`leg_anchor`].
+    leg_frame: Mat3,
 }
 
 /// The frame a dancer's leg directions are measured in (module docs, "Standing rigs").
@@ -246,19 +248,28 @@ enum LegAnchor {
     Heading,
 }
 
-/// The dancer's direction for `limb` in its anchor frame (unit; `None` if degenerate).
-fn human_direction(limb: Limb, fk: &FkFrame, legs: LegAnchor) -> Option<Vec3> {
+/// The frame the dancer's legs are measured in this frame: the pelvis, or on a standing
+/// rig its heading alone (vertical up; the pelvis itself if it faces straight up or down).
+fn leg_anchor(fk: &FkFrame, legs: LegAnchor) -> Mat3 {
+    let pelvis = fk.global[Joint::Pelvis.index()];
+    match legs {
+        LegAnchor::Pelvis => pelvis,
+        LegAnchor::Heading => heading_rad(&pelvis).map_or(pelvis, Mat3::from_rotation_y),
+    }
+}
+
+/// The dancer's direction for `limb` in its anchor frame (unit; `None` if degenerate):
+/// the chest for the upper body, `legs` ([`leg_anchor`]) for the rest.
+fn human_direction(limb: Limb, fk: &FkFrame, legs: &Mat3) -> Option<Vec3> {
     let v = match limb.vector() {
         LimbVector::Bone(a, b) => fk.positions[b] - fk.positions[a],
         LimbVector::FrameAxis(j, axis) => fk.global[j] * axis,
     };
-    let mut anchor = fk.global[limb.anchor_joint()];
-    if legs == LegAnchor::Heading && !limb.is_upper_body() {
-        let forward = anchor * Vec3::Z;
-        if forward.x.abs() + forward.z.abs() > 1e-6 {
-            anchor = Mat3::from_rotation_y(forward.x.atan2(forward.z));
-        }
-    }
+    let anchor = if limb.is_upper_body() {
+        fk.global[limb.anchor_joint()]
+    } else {
+        *legs
+    };
     let h = anchor.transpose() * v;
     let n = h.length();
     (n.is_finite() && n > 1e-9).then(|| h / n)
@@ -416,6 +427,7 @@ impl Retargeter {
             } else {
                 LegAnchor::Pelvis
             },
+            leg_frame: Mat3::IDENTITY,
         }
     }
 
@@ -440,6 +452,7 @@ impl Retargeter {
     /// Real-time path: allocation-free.
     pub fn frame_deg(&mut self, pose: &Pose, out: &mut [f32]) {
         forward_kinematics_into(&self.skel, pose.root, &pose.local, &mut self.fk);
+        self.leg_frame = leg_anchor(&self.fk, self.legs);
         let n = self.rig.servos.len().min(out.len());
         out[..n].copy_from_slice(&self.prev[..n]);
         for s in out[..n].iter_mut().zip(&self.rig.servos) {
@@ -489,7 +502,7 @@ impl Retargeter {
 
     fn solve_limb(&mut self, l: usize, out: &mut [f32]) {
         let ls = &self.limbs[l];
-        let Some(h) = human_direction(ls.limb, &self.fk, self.legs) else {
+        let Some(h) = human_direction(ls.limb, &self.fk, &self.leg_frame) else {
             return;
         };
         let anchor = ls.rig_anchor.map_or(Mat3::IDENTITY, |a| self.rot[a]);
@@ -595,8 +608,9 @@ impl Retargeter {
             pose.set_from_frame(m.frame(t));
             forward_kinematics_into(&self.skel, pose.root, &pose.local, &mut fk);
             self.kin.forward(angles.frame(t), &mut rot, &mut pos);
+            let legs = leg_anchor(&fk, self.legs);
             for (k, ls) in self.limbs.iter().enumerate() {
-                let Some(h) = human_direction(ls.limb, &fk, self.legs) else {
+                let Some(h) = human_direction(ls.limb, &fk, &legs) else {
                     continue;
                 };
                 let last = ls.servos[ls.n - 1];

@@ -394,6 +394,13 @@ pub fn is_rotation(m: &Mat3, tol: f32) -> bool {
     max_err <= tol && (m.determinant() - 1.0).abs() <= tol
 }
 
+/// The heading of a frame (radians about +Y, 0 facing +Z): where its +Z axis points,
+/// seen from above. `None` when that axis is vertical (no heading).
+pub fn heading_rad(m: &Mat3) -> Option<f32> {
+    let forward = *m * Vec3::Z;
+    (forward.x.abs() + forward.z.abs() > 1e-6).then(|| forward.x.atan2(forward.z))
+}
+
 /// Angle (radians, in [0, π]) of the rotation taking `a` to `b`.
 pub fn angle_between(a: &Mat3, b: &Mat3) -> f32 {
     let d = a.transpose() * *b;
@@ -571,5 +578,12 @@ mod tests {
         assert!(slerp(a, b, 0.0).dot(a).abs() > 1.0 - 1e-6);
         assert!(slerp(a, b, 1.0).dot(b).abs() > 1.0 - 1e-6);
         assert!(slerp(a, -b, 0.5).dot(Quat::from_rotation_y(0.6)).abs() > 1.0 - 1e-6);
+    }
+
+    #[test]
+    fn the_heading_is_the_turn_about_the_vertical_and_none_facing_up() {
+        let m = Mat3::from_rotation_y(0.7) * Mat3::from_rotation_x(0.4);
+        assert!((heading_rad(&m).unwrap() - 0.7).abs() < 1e-5);
+        assert_eq!(heading_rad(&Mat3::from_rotation_x(FRAC_PI_2)), None);
     }
 }

@@ -30,9 +30,8 @@
 //! and the stream share every floating-point step.
 
 use candle_core::{Tensor, D};
-use glam::Vec3;
 use retarget::motion::{FPS, FRAME_DIMS};
-use retarget::rotation::mat3_from_6d;
+use retarget::rotation::{heading_rad, mat3_from_6d};
 use serde::{Deserialize, Serialize};
 
 /// How the tokenizer codes the root (the `root` field of `[tokenizer]`).
@@ -111,13 +110,9 @@ impl Placement {
 }
 
 /// The heading (radians about +Y, 0 facing +Z) of a pelvis orientation in 6D.
+/// Facing straight up or down: no heading to undo (0).
 fn heading_of(rot6d: &[f32]) -> f32 {
-    let forward = mat3_from_6d(rot6d) * Vec3::Z;
-    if forward.x.abs() + forward.z.abs() > 1e-6 {
-        forward.x.atan2(forward.z)
-    } else {
-        0.0 // facing straight up or down: no heading to undo
-    }
+    heading_rad(&mat3_from_6d(rot6d)).unwrap_or(0.0)
 }
 
 /// Standard frames (`n × 147`) → velocity-coded frames (`n × 147`).

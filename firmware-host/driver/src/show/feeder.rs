@@ -111,12 +111,13 @@ impl Feeder {
     pub fn push(&mut self, frame: &[f32]) -> TimedTargets {
         self.pose.set_from_frame(frame);
         self.retargeter.frame_deg(&self.pose, &mut self.raw);
-        if self.energy < 1.0 {
+        // The operator's energy and the dance-in, as one blend toward the rest pose.
+        let w = self.energy * self.dance_in.next_weight();
+        if w < 1.0 {
             for (r, rest) in self.raw.iter_mut().zip(&self.rest) {
-                *r = rest + self.energy * (*r - rest);
+                *r = rest + w * (*r - rest);
             }
         }
-        self.dance_in.apply(&self.rest, &mut self.raw);
         self.filter.apply(&self.raw, &mut self.out);
         let was_standing_safe = self.safety.in_safe_stand();
         self.last_safety = self.safety.apply(&mut self.out);
