@@ -1,14 +1,17 @@
 #!/usr/bin/env python3
 """Show-path beat alignment on annotated recordings (issue 19).
 
-usage: show_bas.py ANN_DIR RUNS_DIR
+usage: show_bas.py ANN_DIR RUNS_DIR [--offsets]
 For every RUNS_DIR/<stem>/telemetry.csv (from `replay` or `live` with --fast --bus sim),
 BAS of the simulated servos' present positions (resampled to 30 fps from t = 0) on the
 human beats ANN_DIR/<stem>.beats, and on the grid shifted by half of each inter-beat
 interval. A file passes when BAS >= 0.30 and >= 0.10 above the shifted grid. A port of
 mathdance's evaluation::metrics::bas (Bailando's BAS: mean channel speed, Gaussian
 sigma 5 frames truncated at 4 sigma with reflected edges, strict local minima, kernel
-sigma 3 frames). Pure Python."""
+sigma 3 frames). --offsets also scores every file on the human grid moved by -300..+300
+ms and prints the mean BAS per offset and the median of each file's best: where the
+servos' accents sit against the beats (a systematic offset is a latency the show path
+mis-compensates). Pure Python."""
 import glob, json, math, os, statistics, sys
 
 def read_tel(path):
@@ -62,8 +65,12 @@ def bas(frames, beats_s, fps=30.0):
         tot += math.exp(-d2 / 18.0)
     return tot / len(music)
 
-def main(ann_dir, runs_dir):
+OFFSETS_S = [k * 0.025 for k in range(-12, 13)]
+
+def main(ann_dir, runs_dir, offsets=False):
     rows = []
+    scan = {o: [] for o in OFFSETS_S}
+    best = []
     for tel in sorted(glob.glob(os.path.join(runs_dir, '*', 'telemetry.csv'))):
         stem = os.path.basename(os.path.dirname(tel))
         ann = os.path.join(ann_dir, stem + '.beats')
@@ -78,6 +85,11 @@ def main(ann_dir, runs_dir):
         bpm = 60.0 / statistics.median([b - a for a, b in zip(beats, beats[1:])])
         ok = on >= 0.30 and on - off >= 0.10
         rows.append({'file': stem, 'bpm': bpm, 'on': on, 'off': off, 'pass': ok})
+        if offsets:
+            vals = [bas(frames, [b + o for b in beats]) for o in OFFSETS_S]
+            for o, v in zip(OFFSETS_S, vals):
+                scan[o].append(v)
+            best.append(OFFSETS_S[max(range(len(vals)), key=lambda i: vals[i])])
         print(f"{stem:24s} {bpm:6.1f} BPM  on {on:.3f}  shifted {off:.3f}  {'pass' if ok else 'FAIL'}")
     bands = [('60-90', 0, 90), ('90-120', 90, 120), ('120-150', 120, 150), ('150+', 150, 1e9)]
     synco = lambda r: r['file'].startswith(('hiphop', 'reggae'))
@@ -87,7 +99,12 @@ def main(ann_dir, runs_dir):
     print()
     print(f"pass {count(lambda r: True)}; median on {statistics.median(r['on'] for r in rows):.3f} / shifted {statistics.median(r['off'] for r in rows):.3f}")
     print('  ' + '  '.join(f"{n}: {count(lambda r, a=a, b=b: a <= r['bpm'] < b)}" for n, a, b in bands) + f"  syncopated: {count(synco)}")
+    if offsets and best:
+        print('grid offset (ms, + = grid later)  mean BAS')
+        for o in OFFSETS_S:
+            print(f"  {o * 1000:+5.0f}  {statistics.mean(scan[o]):.3f}")
+        print(f"median best offset {statistics.median(best) * 1000:+.0f} ms (negative: the servos' accents come before the beats)")
     json.dump(rows, open(os.path.join(runs_dir, 'show_bas.json'), 'w'), indent=1)
 
 if __name__ == '__main__':
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1], sys.argv[2], '--offsets' in sys.argv[3:])

@@ -68,7 +68,8 @@ pub fn sim_rig(rig: &Rig) -> Rig {
 }
 
 /// The simulated servos for a rig: one XL430 per rig servo (see [`sim_rig`]), its
-/// position limits set to the rig's joint limits (in ticks), resting at the rest pose.
+/// position limits set to the rig's joint limits (in ticks), resting at the rest pose,
+/// lagging its goal by the rig's declared actuator latency.
 pub fn sim_servos_for_rig(rig: &Rig) -> Result<Vec<SimServoConfig>, BusError> {
     let rig = sim_rig(rig);
     let rest = rig.rest_pose_deg();
@@ -94,6 +95,7 @@ pub fn sim_servos_for_rig(rig: &Rig) -> Result<Vec<SimServoConfig>, BusError> {
                 min_ticks: lo,
                 max_ticks: hi,
                 initial_ticks: start.clamp(lo, hi),
+                response_lag_s: f64::from(rig.actuator_latency_ms.max(0.0)) / 1e3,
             })
         })
         .collect()

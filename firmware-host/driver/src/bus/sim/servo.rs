@@ -1,9 +1,13 @@
-//! One simulated XL430-W250: its control table and first-order position dynamics.
+//! One simulated XL430-W250: its control table and position dynamics.
 //!
 //! In position mode the servo drives Present Position toward Goal Position with a
 //! trapezoidal profile: acceleration from Profile Acceleration (0 = unlimited), cruise
 //! speed from Profile Velocity (0 = the servo's maximum), both capped by the Velocity
-//! Limit and the motor's no-load speed. An optional obstacle (the `stall` fault) blocks
+//! Limit and the motor's no-load speed. A servo given a response lag
+//! ([`SimServoConfig::response_lag_s`], the rig's declared actuator latency) follows its
+//! goal through a first-order lag of that time constant, so a moving goal is tracked
+//! that much late, as the rig's servos are (and as the output loop, commanding ahead by
+//! the same latency, expects). An optional obstacle (the `stall` fault) blocks
 //! motion at one position; pushing against it for [`STALL_OVERLOAD_S`] raises the
 //! overload hardware error, which turns torque off until a reboot, as the real servo does.
 
@@ -29,6 +33,8 @@ pub struct SimServoConfig {
     pub max_ticks: i32,
     /// Where the horn is at power-up (ticks).
     pub initial_ticks: i32,
+    /// Time constant of the horn's first-order lag behind its goal (s; 0 = none).
+    pub response_lag_s: f64,
 }
 
 impl SimServoConfig {
@@ -39,6 +45,7 @@ impl SimServoConfig {
             min_ticks: 0,
             max_ticks: 4095,
             initial_ticks: 2048,
+            response_lag_s: 0.0,
         }
     }
 }
@@ -53,6 +60,10 @@ pub struct SimServo {
     stall_at_ticks: Option<f64>,
     stalled_for_s: f64,
     registered: Option<(u16, Vec<u8>)>,
+    /// See [`SimServoConfig::response_lag_s`].
+    lag_s: f64,
+    /// The goal after the response lag (ticks): what the profile drives toward.
+    lagged_goal: f64,
 }
 
 impl SimServo {
@@ -70,6 +81,12 @@ impl SimServo {
             stall_at_ticks: None,
             stalled_for_s: 0.0,
             registered: None,
+            lag_s: if cfg.response_lag_s.is_finite() {
+                cfg.response_lag_s.max(0.0)
+            } else {
+                0.0
+            },
+            lagged_goal: f64::from(cfg.initial_ticks),
         };
         s.table
             .set_at(addr::GOAL_POSITION, i64::from(cfg.initial_ticks));
@@ -160,6 +177,7 @@ impl SimServo {
         if on && !self.torque_enabled() {
             self.table
                 .set_at(addr::GOAL_POSITION, self.pos_ticks.round() as i64);
+            self.lagged_goal = self.pos_ticks.round();
         }
         self.table.set_at(addr::TORQUE_ENABLE, i64::from(on));
         if !on {
@@ -176,6 +194,7 @@ impl SimServo {
         self.stalled_for_s = 0.0;
         self.table
             .set_at(addr::GOAL_POSITION, self.pos_ticks.round() as i64);
+        self.lagged_goal = self.pos_ticks.round();
         self.publish();
     }
 
@@ -221,7 +240,13 @@ impl SimServo {
             self.stalled_for_s = 0.0;
             return;
         }
-        let goal = self.goal_ticks() as f64;
+        let goal = if self.lag_s > 0.0 {
+            let target = self.goal_ticks() as f64;
+            self.lagged_goal += (target - self.lagged_goal) * (1.0 - (-dt / self.lag_s).exp());
+            self.lagged_goal
+        } else {
+            self.goal_ticks() as f64
+        };
         let (vmax, amax) = self.limits();
         let err = goal - self.pos_ticks;
         // Fastest speed from which the servo can still stop at the goal.
@@ -335,6 +360,41 @@ mod tests {
         assert_eq!(v, 50, "cruising at the profile velocity");
         s.update(3.0);
         assert_eq!(s.table().get_at(addr::PRESENT_POSITION), 3048);
+    }
+
+    #[test]
+    fn a_servo_with_a_response_lag_tracks_a_moving_goal_that_much_late() {
+        let cfg = SimServoConfig {
+            response_lag_s: 0.06,
+            ..SimServoConfig::centred(1)
+        };
+        let mut lagged = SimServo::new(&cfg, 0.0);
+        lagged.set_torque(true);
+        let mut prompt = servo();
+        // A goal ramping at 500 ticks/s, written every 10 ms, for 1 s.
+        let goal_at = |t: f64| 2048.0 + 500.0 * t;
+        for k in 1..=100 {
+            let t = f64::from(k) * 0.01;
+            for s in [&mut lagged, &mut prompt] {
+                s.table_mut()
+                    .set_at(addr::GOAL_POSITION, goal_at(t).round() as i64);
+                s.update(t + 0.01);
+            }
+        }
+        // How late each is behind the ramp: the prompt one by the writes' own staircase
+        // (≤ 10 ms), the lagged one by 60 ms more.
+        let late_s = |s: &SimServo| (goal_at(1.01) - s.position_ticks()) / 500.0;
+        let (l, p) = (late_s(&lagged), late_s(&prompt));
+        assert!(p.abs() <= 0.0105, "prompt servo {p} s late");
+        assert!(
+            (l - p - 0.06).abs() < 0.006,
+            "lagged servo {l} s late, prompt {p} s"
+        );
+        // Once the goal stops, both reach it.
+        for s in [&mut lagged, &mut prompt] {
+            s.update(2.0);
+            assert_eq!(s.table().get_at(addr::PRESENT_POSITION), 2548);
+        }
     }
 
     #[test]
