@@ -686,10 +686,11 @@ mod tests {
         assert_eq!(rn.input_latency.count(), 0);
         assert_eq!(rn.input_latency_last_s, None);
         // The device's latency is not processing latency: the per-token figure stays the
-        // time this thread spent, far under the 450 ms a device reports here.
+        // time this thread spent, under the 450 ms a device reports here (counted in, it
+        // would be at least that; the bound is that, not a timing, so a loaded box passes).
         let (r450, _) = run_mic(Some(0.450), 4);
         assert!(r450.latency.count() > 10, "{r450:?}");
-        assert!(r450.latency.max_s() < 0.2, "{}", r450.latency.max_s());
+        assert!(r450.latency.max_s() < 0.45, "{}", r450.latency.max_s());
         assert_eq!(r450.input_latency_last_s, Some(0.450));
     }
 
