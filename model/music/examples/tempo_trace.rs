@@ -1,8 +1,8 @@
 //! Development aid: the online tracker's tempo over a recording, as the `state.csv`
 //! `docs/tools/reaction_times.py` scores (`audio_s,tempo_bpm,...`, every 50 ms).
 //! `cargo run --release -p music --example tempo_trace -- OUT_DIR file.wav…`
+use music::annotated::online_frames;
 use music::audio::decode_file;
-use music::features::FeatureExtractor;
 use std::io::Write;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -10,14 +10,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = std::path::PathBuf::from(args.next().ok_or("usage: OUT_DIR file.wav…")?);
     for wav in args {
         let path = std::path::PathBuf::from(&wav);
-        let audio = decode_file(&path)?;
-        let mut ex = FeatureExtractor::new(audio.sample_rate)?;
-        let mut frames = Vec::new();
-        let chunk = (audio.sample_rate as usize / 100).max(1);
-        for c in audio.samples.chunks(chunk) {
-            ex.push_into(c, &mut frames)?;
-        }
-        ex.finish(&mut frames)?;
+        let frames = online_frames(&decode_file(&path)?)?;
         let stem = path
             .file_stem()
             .ok_or("no file name")?

@@ -9,7 +9,9 @@
 use crate::audio::{decode_file, Audio, AudioError};
 use crate::beats::scores::{score, BeatScores};
 use crate::beats::BeatTrack;
-use crate::features::{beat_track_frames, extract_frames, FeatureError, FeatureExtractor};
+use crate::features::{
+    beat_track_frames, extract_frames, FeatureError, FeatureExtractor, FeatureFrame,
+};
 use std::path::{Path, PathBuf};
 
 /// Extensions of the audio files looked for.
@@ -113,10 +115,10 @@ pub fn read_annotation(path: &Path) -> Result<Vec<f64>, AnnotatedError> {
     Ok(beats)
 }
 
-/// The online tracker over `audio`, fed in 10 ms chunks as a live input would be (the
-/// features, and so the beats, do not depend on the chunking): the beats it flags and the
-/// tempo it ends on.
-pub fn online_track(audio: &Audio) -> Result<BeatTrack, FeatureError> {
+/// The feature frames (with the online tracker's state in each) of `audio` fed in 10 ms
+/// chunks, as a live input would be (the features, and so the beats, do not depend on
+/// the chunking).
+pub fn online_frames(audio: &Audio) -> Result<Vec<FeatureFrame>, FeatureError> {
     let mut ex = FeatureExtractor::new(audio.sample_rate)?;
     let mut frames = Vec::new();
     let chunk = (audio.sample_rate as usize / 100).max(1);
@@ -124,6 +126,13 @@ pub fn online_track(audio: &Audio) -> Result<BeatTrack, FeatureError> {
         ex.push_into(c, &mut frames)?;
     }
     ex.finish(&mut frames)?;
+    Ok(frames)
+}
+
+/// The online tracker over `audio` ([`online_frames`]): the beats it flags and the tempo
+/// it ends on.
+pub fn online_track(audio: &Audio) -> Result<BeatTrack, FeatureError> {
+    let frames = online_frames(audio)?;
     Ok(BeatTrack {
         tempo_bpm: frames.last().map_or(0.0, |f| f.beat.tempo_bpm),
         beats_s: frames
