@@ -68,7 +68,8 @@ const HISTORY: usize = 2;
 
 /// Most support soles (and so polygon corners: 4 each) the stage handles.
 const MAX_SOLES: usize = 2;
-const MAX_CORNERS: usize = 4 * MAX_SOLES;
+/// Most support-polygon corners (4 a sole).
+pub const MAX_CORNERS: usize = 4 * MAX_SOLES;
 
 /// Most joints a leg chain may have.
 const MAX_LEG_JOINTS: usize = 8;
@@ -912,8 +913,10 @@ fn solve6(mut a: [[f32; 6]; 6], b: [f32; 6]) -> Option<[f32; 6]> {
     Some(x)
 }
 
-/// The convex hull of `pts` (Andrew's monotone chain), counter-clockwise in (x, z).
-fn convex_hull(pts: &[Vec2]) -> ([Vec2; MAX_CORNERS], usize) {
+/// The convex hull of `pts` (Andrew's monotone chain, at most [`MAX_CORNERS`] of them),
+/// counter-clockwise in (x, z): a support polygon, here and in the physics rig's
+/// measured one.
+pub fn convex_hull(pts: &[Vec2]) -> ([Vec2; MAX_CORNERS], usize) {
     let mut p = [Vec2::ZERO; MAX_CORNERS];
     let n = pts.len().min(MAX_CORNERS);
     p[..n].copy_from_slice(&pts[..n]);

@@ -98,6 +98,7 @@ fn the_same_physics_run_gives_the_same_telemetry() {
         "foot_slip_m",
         "self_contacts",
         "torque_saturated",
+        "cop_margin_mm",
     ] {
         assert!(header.split(',').any(|c| c == col), "no {col} in {header}");
     }

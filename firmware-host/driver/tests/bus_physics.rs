@@ -30,6 +30,10 @@ fn humanoid20_holds_its_rest_pose_for_30_s() {
     // base, soles 2.4 cm under the ankles), sagging less than a centimetre.
     let st = p.state();
     assert!((st.base_height_m - 0.3765).abs() < 0.01, "{st:?}");
+    // Standing still, the measured centre of pressure lies under the COM, well inside
+    // the two soles (the polygon's half-length is 45 mm; the rest COM sits near its
+    // middle), not on an edge.
+    assert!(st.cop_margin_m > 0.015 && st.cop_margin_m < 0.045, "{st:?}");
 }
 
 #[test]

@@ -26,6 +26,7 @@ use crate::clock::Clock;
 use glam::{Mat3, Vec2, Vec3};
 use motor::{MotorCommand, ServoMotor, LEG_POSITION_P_GAIN};
 use rapier3d::prelude::{JointAxis, MultibodyJointHandle};
+use retarget::balance::{convex_hull, polygon_margin, MAX_CORNERS};
 use retarget::body::{BodyModel, Support};
 use retarget::rig::{Rig, Servo};
 use std::sync::Arc;
@@ -123,17 +124,23 @@ pub struct PhysicsState {
     pub self_contacts: u32,
     /// Servos whose position loop is at full duty.
     pub saturated_servos: u32,
+    /// Signed distance of the measured centre of pressure (the floor contacts' normal
+    /// impulses weighting their points) inside the hull of the soles on the floor (m;
+    /// NaN with no sole down): the rig's own ZMP margin, to hold beside the balance
+    /// plan's. At the edge (≈ 0) the soles are about to rock.
+    pub cop_margin_m: f32,
     /// Whether the rig has fallen (now or earlier).
     pub fallen: bool,
 }
 
 /// Telemetry columns of the physics rig, in [`Plant::telemetry`] order.
-pub const TELEMETRY_COLUMNS: [&str; 5] = [
+pub const TELEMETRY_COLUMNS: [&str; 6] = [
     "trunk_tilt_deg",
     "base_height_m",
     "foot_slip_m",
     "self_contacts",
     "torque_saturated",
+    "cop_margin_mm",
 ];
 
 /// One sole's contact bookkeeping.
@@ -407,6 +414,8 @@ impl PhysicsRig {
         let tilt = up.y.clamp(-1.0, 1.0).acos().to_degrees();
         let height = base.translation().y;
         let mut slip_now = 0.0f32;
+        let mut corners = [Vec2::ZERO; MAX_CORNERS];
+        let mut n_corners = 0;
         for (k, sole) in self.body.soles.iter().enumerate() {
             let Some(b) = self
                 .built
@@ -427,6 +436,13 @@ impl PhysicsRig {
             let xz = Vec2::new(c.x, c.z);
             let track = &mut self.soles[k];
             if lowest < SOLE_CONTACT_M {
+                for c in sole.corners() {
+                    if n_corners < MAX_CORNERS {
+                        let w = p + r * c;
+                        corners[n_corners] = Vec2::new(w.x, w.z);
+                        n_corners += 1;
+                    }
+                }
                 let anchor = *track.anchor.get_or_insert(xz);
                 track.slip_m = (xz - anchor).length();
             } else {
@@ -437,14 +453,36 @@ impl PhysicsRig {
         }
         // Self-contacts: colliders of two links touching (the filter lets only
         // non-neighbours through), counted once per link pair.
+        // The centre of pressure: floor contacts (the floor's tag is 0).
         self.contact_scratch.clear();
         let colliders = &self.built.world.colliders;
+        let (mut weight, mut moment) = (0.0f32, Vec2::ZERO);
         for pair in self.built.world.narrow_phase.contact_pairs() {
             if !pair.has_any_active_contact() {
                 continue;
             }
             let tag = |h| colliders.get(h).map_or(0, |c| c.user_data as usize);
             let (a, b) = (tag(pair.collider1), tag(pair.collider2));
+            if (a == 0) != (b == 0) {
+                let (link, first) = if a == 0 {
+                    (pair.collider2, false)
+                } else {
+                    (pair.collider1, true)
+                };
+                if let Some(col) = colliders.get(link) {
+                    for m in pair.manifolds() {
+                        for pt in &m.points {
+                            let w = pt.data.impulse.abs();
+                            if w > 0.0 {
+                                let local = if first { pt.local_p1 } else { pt.local_p2 };
+                                let at = gv(col.position().transform_point(local));
+                                weight += w;
+                                moment += w * Vec2::new(at.x, at.z);
+                            }
+                        }
+                    }
+                }
+            }
             if a > 0
                 && b > 0
                 && a != b
@@ -457,8 +495,15 @@ impl PhysicsRig {
         self.contact_scratch.dedup();
         let contacts = self.contact_scratch.len() as u32;
 
+        let (hull, hull_len) = convex_hull(&corners[..n_corners]);
+        let cop_margin = if weight > 0.0 && hull_len >= 3 {
+            polygon_margin(&hull[..hull_len], moment / weight)
+        } else {
+            f32::NAN
+        };
         let st = &mut self.state;
         st.t_s = self.t_s;
+        st.cop_margin_m = cop_margin;
         st.trunk_tilt_deg = tilt;
         st.base_height_m = height;
         st.foot_slip_m = slip_now;
@@ -553,6 +598,7 @@ impl Plant for PhysicsRig {
             s.foot_slip_m,
             s.self_contacts as f32,
             s.saturated_servos as f32,
+            s.cop_margin_m * 1e3,
         ];
         for (o, x) in out.iter_mut().zip(v) {
             *o = x;
