@@ -8,8 +8,9 @@
 //! fixed substeps ([`PhysicsOptions::substep_hz`], 1 kHz by default) up to the bus clock
 //! at every transaction, so a `--fast` run on simulated time is deterministic.
 //!
-//! Beyond positions it reports trunk tilt, base height, foot slip, self-contacts and
-//! torque saturation per telemetry row, and a [`PhysicsSummary`] (whether and when the
+//! Beyond positions it reports trunk tilt, base height, foot slip, self-contacts, torque
+//! saturation and the measured centre of pressure's margin inside the soles per
+//! telemetry row, and a [`PhysicsSummary`] (whether and when the
 //! rig fell: trunk tilt beyond [`PhysicsOptions::fall_tilt_deg`]).
 //!
 //! Use from a library or test: [`PhysicsRig::new`] (the world alone: set goals, step,
