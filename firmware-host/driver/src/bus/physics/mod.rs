@@ -452,9 +452,9 @@ impl PhysicsRig {
             }
             slip_now = slip_now.max(track.slip_m);
         }
-        // Self-contacts: colliders of two links touching (the filter lets only
-        // non-neighbours through), counted once per link pair.
-        // The centre of pressure: floor contacts (the floor's tag is 0).
+        // One pass over the contacts: the centre of pressure from the links' contacts
+        // with the floor (tag 0), and self-contacts — colliders of two links touching
+        // (the filter lets only non-neighbours through), counted once per link pair.
         self.contact_scratch.clear();
         let colliders = &self.built.world.colliders;
         let (mut weight, mut moment) = (0.0f32, Vec2::ZERO);
