@@ -116,8 +116,11 @@ def read_state(path):
     return rows
 
 def read_motion(path):
-    """Per tick: t and the summed absolute change of present positions (deg)."""
+    """Per tick: t and the summed absolute change of present positions (deg); empty without
+    a telemetry file (a tracker-only run of the `tempo_trace` example)."""
     out = []
+    if not os.path.exists(path):
+        return out
     with open(path) as f:
         head = f.readline().strip().split(',')
         pos = [i for i, h in enumerate(head) if h.startswith('pos:')]

@@ -1,4 +1,4 @@
-//! The offline tracker's tempo octave and sub-frame beat times, on synthetic drums:
+//! The trackers' tempo octave (offline and online) and sub-frame beat times, on synthetic drums:
 //! eighth-note hats between a kick and a snare are a subdivision, not the beat (the
 //! accent check of `beat_track_bands`); a backbeat (snare on 2 and 4 over a kick on every
 //! beat) is not halved; beats fall between feature frames, so the tempo read off the
@@ -207,4 +207,38 @@ fn half_time_steps_on_the_stronger_half_of_the_beats_whichever_comes_first() {
         stronger_half(&onset, None, &beats, FEATURE_FPS)[0],
         beats[0]
     );
+}
+
+/// The online tracker's beats after `from_s` and the tempo it ends on.
+fn online(audio: &Audio, from_s: f64) -> (Vec<f64>, f32) {
+    let frames = extract_frames(audio).unwrap();
+    let beats = frames
+        .iter()
+        .filter(|f| f.beat.is_beat && f.beat.last_beat_s >= from_s)
+        .map(|f| f.beat.last_beat_s)
+        .collect();
+    (beats, frames.last().map_or(0.0, |f| f.beat.tempo_bpm))
+}
+
+#[test]
+fn the_online_tracker_takes_a_subdivision_at_its_beat_and_keeps_a_backbeat() {
+    // The same accent check as offline, on the beats heard so far: eighth-note hats are
+    // halved to the kick-and-snare beat; a backbeat over a kick on every beat is not.
+    let mut report = Vec::new();
+    let mut ok = true;
+    let cases = [70.0, 80.0, 90.0, 100.0]
+        .map(|bpm| ("eighths", bpm, rock_beat(bpm, 30.0, 0.3)))
+        .into_iter()
+        .chain([90.0, 120.0, 140.0].map(|bpm| ("backbeat", bpm, drum_track(bpm, 20.0, SR, 0.25))));
+    for (kind, bpm, (audio, truth)) in cases {
+        let (beats, tempo) = online(&audio, 10.0);
+        let truth: Vec<f64> = truth.into_iter().filter(|&t| t >= 10.0 - 0.035).collect();
+        let f = f_measure(&truth, &beats, 0.07);
+        let err = (f64::from(tempo) / bpm - 1.0).abs();
+        report.push(format!("{kind} {bpm} BPM: {tempo:.1} BPM, F {f:.3}"));
+        ok &= err < 0.02 && f >= 0.9;
+    }
+    let text = report.join("\n");
+    println!("{text}");
+    assert!(ok, "{text}");
 }

@@ -3,7 +3,7 @@
 use super::tempo::{
     max_lag, metrical_fit, metrical_prior, metrical_tempo, DOUBLE_RATIO, MAX_BPM, MIN_BPM,
 };
-use super::{frame_time_s, SILENCE_ONSET};
+use super::{frame_time_s, is_subdivision, SILENCE_ONSET};
 
 /// Time constant of the long autocorrelation that decides the tempo, in seconds: two
 /// bars at 120 BPM, enough to see the bar repeat.
@@ -36,6 +36,9 @@ const SWITCH_S: f32 = 1.0;
 /// Fraction of [`DOUBLE_RATIO`] that keeps the double tempo once the tracker is at it
 /// (hysteresis against flipping between the two).
 const KEEP_DOUBLE: f32 = 0.7;
+/// Beats since the last tempo change the accent check needs (four of each half), as
+/// the offline check needs eight tracked beats.
+const ACCENT_BEATS: f32 = 8.0;
 /// Confidence under which no beat is flagged.
 const MIN_CONFIDENCE: f32 = 0.1;
 
@@ -63,8 +66,10 @@ pub struct BeatState {
 /// exponentially weighted autocorrelation (time constant 4 s) of the detrended onset
 /// envelope is scored by the metrical comb (`prior · ∛(ACF(P)·ACF(2P)·ACF(4P))`, a
 /// pulse that repeats and fits a repeating 4/4 bar), refined to a fraction of a frame,
-/// with a double-tempo check for alternating accents; a different tempo is adopted once
-/// it persists for 0.2 s. A short autocorrelation (0.75 s) watches for tempo changes:
+/// with a double-tempo check for an even fast pulse, then the offline tracker's accent
+/// check on the last 16 beats heard (with a bass band of its own: a pulse whose every
+/// other beat is clearly louder in both bands is a subdivision, and the tempo halves);
+/// a different tempo is adopted once it persists for 1 s. A short autocorrelation (0.75 s) watches for tempo changes:
 /// when the current tempo, its double and its half all explain the last second less
 /// than half as well as the short-term best for 0.2 s, the long memory is replaced by
 /// the short one, so a new tempo is followed within about two beats.
@@ -193,9 +198,10 @@ impl OnlineBeatTracker {
 
     /// Feeds the onset strength of the next frame; returns the state after it
     /// (real-time path: no allocation). The same as [`Self::push_frame_bands`] with the
-    /// full-band onset standing in for the bass band.
+    /// full-band onset standing in for the bass band, and no accent check (it needs a
+    /// bass band of its own).
     pub fn push_frame(&mut self, onset_strength: f32) -> BeatState {
-        self.push_frame_bands(onset_strength, onset_strength)
+        self.push(onset_strength, onset_strength, false)
     }
 
     /// Feeds the full-band onset strength of the next frame and the onset strength of
@@ -203,6 +209,12 @@ impl OnlineBeatTracker {
     /// returns the state after it (real-time path: no allocation). Non-finite or
     /// negative values count as 0.
     pub fn push_frame_bands(&mut self, onset_strength: f32, bass_onset: f32) -> BeatState {
+        self.push(onset_strength, bass_onset, true)
+    }
+
+    /// The frame update; `bass_band` tells whether `bass_onset` is a band of its own (the
+    /// accent check needs one, as the offline tracker's does).
+    fn push(&mut self, onset_strength: f32, bass_onset: f32, bass_band: bool) -> BeatState {
         let clean = |v: f32| if v.is_finite() { v.max(0.0) } else { 0.0 };
         let (o, b) = (clean(onset_strength), clean(bass_onset));
         let n = self.raw.len();
@@ -262,6 +274,19 @@ impl OnlineBeatTracker {
                 if 2.0 * est.bpm <= MAX_BPM * 1.03 && half >= ratio * self.acf_at(period) {
                     period *= 0.5;
                 }
+                // The offline tracker's accent check, on the last beats heard: a pulse
+                // whose every other beat is clearly accented in both bands is a
+                // subdivision, and its stronger half is the beat (at most twice).
+                for _ in 0..usize::from(bass_band) * 2 {
+                    let slower = 30.0 * self.fps / period;
+                    if slower < MIN_BPM / 1.03
+                        || since_change < ACCENT_BEATS * period
+                        || !self.alternates(t, period)
+                    {
+                        break;
+                    }
+                    period *= 2.0;
+                }
                 self.update_period(period);
                 self.salience = est.confidence;
             }
@@ -280,7 +305,7 @@ impl OnlineBeatTracker {
         let mut is_beat = false;
         if self.period > 0.0 && confidence >= MIN_CONFIDENCE {
             let p = f64::from(self.period);
-            let phase = self.best_phase(t);
+            let phase = self.best_phase(t, self.period);
             // Grid: beats at t - phase + k p. Next candidate after the refractory time.
             let grid0 = t - f64::from(phase);
             let after = if self.last_beat.is_nan() {
@@ -381,24 +406,56 @@ impl OnlineBeatTracker {
         self.acf_long[i] * (1.0 - a) + self.acf_long[i + 1] * a
     }
 
-    /// Sum of a detrended history at `phase` frames back and at whole periods before it.
-    fn comb(&self, buf: &[f32], phase: f32, beats: usize) -> f32 {
+    /// Sum of a detrended history at `phase` frames back and at whole periods `p` before it.
+    fn comb(&self, buf: &[f32], phase: f32, beats: usize, p: f32) -> f32 {
         (0..beats)
-            .map(|k| self.ring_interp(buf, phase + k as f32 * self.period))
+            .map(|k| self.ring_interp(buf, phase + k as f32 * p))
             .sum()
     }
 
-    /// Frames back from the newest frame (`t`) to the most recent beat of the best grid.
-    fn best_phase(&mut self, t: f64) -> f32 {
-        let p = self.period;
+    /// Whether the beats of a pulse of `period` frames heard since the last tempo change
+    /// (at most [`PHASE_BEATS`], placed as [`Self::best_phase`] places them) alternate
+    /// strong and weak as a subdivision does ([`is_subdivision`]): the raw onsets, the
+    /// largest within a frame of each beat, as the offline check reads them.
+    fn alternates(&mut self, t: f64, period: f32) -> bool {
+        let phase = self.best_phase(t, period);
+        let since = (t - self.change_at) as f32;
+        let beats = ((since / period).floor() as usize + 1).clamp(1, PHASE_BEATS);
+        let peak = |buf: &[f32], back: f32| {
+            let b = back.round().max(0.0) as usize;
+            (b.saturating_sub(1)..=b + 1)
+                .map(|i| self.ring(buf, i))
+                .fold(0.0f32, f32::max)
+        };
+        let (mut full, mut bass) = ([0.0f32; 2], [0.0f32; 2]);
+        let mut count = [0usize; 2];
+        for k in 0..beats {
+            let back = phase + k as f32 * period;
+            full[k % 2] += peak(&self.raw, back);
+            bass[k % 2] += peak(&self.raw_bass, back);
+            count[k % 2] += 1;
+        }
+        let mean = |sum: f32, n: usize| sum / n.max(1) as f32;
+        let (f0, f1) = (mean(full[0], count[0]), mean(full[1], count[1]));
+        let (b0, b1) = (mean(bass[0], count[0]), mean(bass[1], count[1]));
+        if f0 >= f1 {
+            is_subdivision(f0, f1, b0, b1)
+        } else {
+            is_subdivision(f1, f0, b1, b0)
+        }
+    }
+
+    /// Frames back from the newest frame (`t`) to the most recent beat of the best grid
+    /// of period `p` frames.
+    fn best_phase(&mut self, t: f64, p: f32) -> f32 {
         let steps = ((p / PHASE_STEP).ceil() as usize).min(self.comb_full.len());
         let since = (t - self.change_at) as f32;
         let beats = ((since / p).floor() as usize + 1).clamp(1, PHASE_BEATS);
         let (mut top_full, mut top_bass) = (f32::MIN_POSITIVE, f32::MIN_POSITIVE);
         for i in 0..steps {
             let phase = i as f32 * PHASE_STEP;
-            let full = self.comb(&self.hist, phase, beats);
-            let bass = self.comb(&self.hist_bass, phase, beats);
+            let full = self.comb(&self.hist, phase, beats, p);
+            let bass = self.comb(&self.hist_bass, phase, beats, p);
             self.comb_full[i] = full;
             self.comb_bass[i] = bass;
             top_full = top_full.max(full);

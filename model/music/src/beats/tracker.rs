@@ -2,7 +2,7 @@
 
 use super::online::BASS_WEIGHT;
 use super::tempo::{estimate_tempo, prior, MAX_BPM, MIN_BPM};
-use super::{frame_time_s, ACCENT_RATIO, FULL_BAND_ACCENT, SILENCE_ONSET};
+use super::{frame_time_s, is_subdivision, SILENCE_ONSET};
 
 /// How strongly the tracker holds to the tempo (librosa's default, 100).
 const TIGHTNESS: f32 = 100.0;
@@ -169,9 +169,9 @@ pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
 }
 
 /// [`beat_track`], with the accent check instead of the octave check when `bass` (one
-/// value per `onset` frame) is given: while the bass-band onset at every other tracked beat exceeds [`ACCENT_RATIO`]
+/// value per `onset` frame) is given: while the bass-band onset at every other tracked beat exceeds [`super::ACCENT_RATIO`]
 /// times that at the beats between, and the full band favours the same half within
-/// [`FULL_BAND_ACCENT`], the tracked pulse is a subdivision (eighth-note hats or strumming between
+/// [`super::FULL_BAND_ACCENT`], the tracked pulse is a subdivision (eighth-note hats or strumming between
 /// the kicks) and the stronger half is the beat, at half the tempo (down to
 /// [`MIN_BPM`], at most twice). A backbeat does not trigger it: the kick under beats 1
 /// and 3 and the snare on 2 and 4 both reach the bass band.
@@ -205,10 +205,7 @@ fn track_levels(onset: &[f32], bass: Option<&[f32]>, fps: f32) -> BeatTrack {
             } else {
                 (odd, even, bass_odd, bass_even)
             };
-            if strong <= FULL_BAND_ACCENT.0 * weak
-                || strong > FULL_BAND_ACCENT.1 * weak
-                || bass_strong <= ACCENT_RATIO * bass_weak
-            {
+            if !is_subdivision(strong, weak, bass_strong, bass_weak) {
                 break;
             }
             let first = usize::from(odd > even);
@@ -222,7 +219,7 @@ fn track_levels(onset: &[f32], bass: Option<&[f32]>, fps: f32) -> BeatTrack {
 
 /// [`beat_track`] with the bass band: first the accent check (the tempo octave: a pulse
 /// whose every other beat carries clearly more bass is a subdivision, see
-/// [`ACCENT_RATIO`]), then the beat phase checked against the bass band, as the online
+/// [`super::ACCENT_RATIO`]), then the beat phase checked against the bass band, as the online
 /// tracker places it: the tracked beats and the midpoints between them (the other phase
 /// at this tempo) are each scored by the full-band onset at the beats plus half the
 /// bass-band (< 240 Hz) onset (the online tracker's weight), each band normalised by the
