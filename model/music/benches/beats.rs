@@ -1,9 +1,9 @@
-//! Online beat tracker cost per frame, and the offline tracker on a minute of onsets.
+//! Online beat tracker cost per frame (one band, and with the bass band), and the offline tracker on a minute of onsets.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use music::audio::synth::drum_track;
 use music::beats::{beat_track, OnlineBeatTracker};
-use music::features::{extract, COL_ONSET, FEATURE_FPS};
+use music::features::{extract, extract_frames, COL_ONSET, FEATURE_FPS};
 use std::hint::black_box;
 
 fn onsets(secs: f64) -> Vec<f32> {
@@ -30,6 +30,29 @@ fn bench_online(c: &mut Criterion) {
     });
 }
 
+/// The same with a bass band, as `live` feeds it: the accent check runs at each tempo
+/// estimate.
+fn bench_online_bands(c: &mut Criterion) {
+    let (audio, _) = drum_track(123.0, 60.0, 22_050, 0.0);
+    let env: Vec<(f32, f32)> = extract_frames(&audio)
+        .unwrap()
+        .iter()
+        .map(|f| (f.values[COL_ONSET], f.bass_onset))
+        .collect();
+    let mut tracker = OnlineBeatTracker::new(FEATURE_FPS);
+    for &(o, b) in &env[..600] {
+        tracker.push_frame_bands(o, b);
+    }
+    let mut i = 600;
+    c.bench_function("beats/online_push_frame_bands", |b| {
+        b.iter(|| {
+            i = if i + 1 >= env.len() { 600 } else { i + 1 };
+            let (o, bass) = env[i];
+            tracker.push_frame_bands(black_box(o), black_box(bass))
+        })
+    });
+}
+
 fn bench_offline(c: &mut Criterion) {
     let env = onsets(60.0);
     let mut g = c.benchmark_group("beats");
@@ -40,5 +63,5 @@ fn bench_offline(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_online, bench_offline);
+criterion_group!(benches, bench_online, bench_online_bands, bench_offline);
 criterion_main!(benches);
