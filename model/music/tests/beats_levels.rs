@@ -35,6 +35,17 @@ fn add(buf: &mut [f32], t_s: f64, sound: impl Iterator<Item = f32>) {
 /// A rock beat at `bpm`: kick on 1 and 3, snare on 2 and 4, and a closed hi-hat on every
 /// eighth note, as loud on the "and" as on the beat. Returns the audio and the beats.
 fn rock_beat(bpm: f64, duration_s: f64, offset_s: f64) -> (Audio, Vec<f64>) {
+    rock_beat_with(bpm, duration_s, offset_s, (f64::INFINITY, 1.0))
+}
+
+/// [`rock_beat`] whose hats on the "and" are `gain` times as loud from `from_s` on
+/// (`(from_s, gain)`): the accents on the beats weaken within the song.
+fn rock_beat_with(
+    bpm: f64,
+    duration_s: f64,
+    offset_s: f64,
+    (from_s, gain): (f64, f32),
+) -> (Audio, Vec<f64>) {
     let n = (duration_s * f64::from(SR)) as usize;
     let mut buf = vec![0.0f32; n];
     let mut noise = Noise(0x9e37_79b9_7f4a_7c15);
@@ -66,6 +77,7 @@ fn rock_beat(bpm: f64, duration_s: f64, offset_s: f64) -> (Audio, Vec<f64>) {
             add(&mut buf, b, body.into_iter());
         }
         for half in [0.0, 0.5] {
+            let level = if half > 0.0 && b >= from_s { gain } else { 1.0 };
             // Closed hat: high-passed noise, 40 ms.
             let mut prev = 0.0f32;
             let hat: Vec<f32> = (0..(0.04 * sr) as usize)
@@ -73,7 +85,7 @@ fn rock_beat(bpm: f64, duration_s: f64, offset_s: f64) -> (Audio, Vec<f64>) {
                     let w = noise.next();
                     let hp = w - prev;
                     prev = w;
-                    0.5 * (-(j as f32 / sr) / 0.012).exp() * hp
+                    0.5 * level * (-(j as f32 / sr) / 0.012).exp() * hp
                 })
                 .collect();
             add(&mut buf, b + half * period, hat.into_iter());
@@ -236,6 +248,30 @@ fn the_online_tracker_takes_a_subdivision_at_its_beat_and_keeps_a_backbeat() {
         let f = f_measure(&truth, &beats, 0.07);
         let err = (f64::from(tempo) / bpm - 1.0).abs();
         report.push(format!("{kind} {bpm} BPM: {tempo:.1} BPM, F {f:.3}"));
+        ok &= err < 0.02 && f >= 0.9;
+    }
+    let text = report.join("\n");
+    println!("{text}");
+    assert!(ok, "{text}");
+}
+
+/// Loudness of the hats on the "and" in the second half of the weakening-accent case.
+const GAIN: f32 = 2.0;
+
+#[test]
+fn the_online_tracker_keeps_the_beat_when_the_accents_weaken() {
+    // Kick and snare on the beats, hats on the eighths; halfway through, the hats on the
+    // "and" grow louder, so the beats stand out less than the accent check asks of a
+    // new level. The tracker, already at the beat, stays there (its hysteresis).
+    let mut report = Vec::new();
+    let mut ok = true;
+    for bpm in [80.0, 90.0, 100.0] {
+        let (audio, truth) = rock_beat_with(bpm, 40.0, 0.3, (15.0, GAIN));
+        let (beats, tempo) = online(&audio, 20.0);
+        let truth: Vec<f64> = truth.into_iter().filter(|&t| t >= 20.0 - 0.035).collect();
+        let f = f_measure(&truth, &beats, 0.07);
+        let err = (f64::from(tempo) / bpm - 1.0).abs();
+        report.push(format!("{bpm} BPM: {tempo:.1} BPM, F {f:.3}"));
         ok &= err < 0.02 && f >= 0.9;
     }
     let text = report.join("\n");

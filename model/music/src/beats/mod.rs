@@ -61,9 +61,16 @@ pub const FULL_BAND_ACCENT: (f32, f32) = (1.5, 3.0);
 /// The accent check both trackers apply: given the mean onset at the stronger and the
 /// weaker half of a pulse's beats (every other beat), in the full band and the bass band
 /// (the halves named by the full band), whether the pulse is a subdivision whose stronger
-/// half is the beat ([`ACCENT_RATIO`], [`FULL_BAND_ACCENT`]).
-pub(crate) fn is_subdivision(strong: f32, weak: f32, bass_strong: f32, bass_weak: f32) -> bool {
-    strong > FULL_BAND_ACCENT.0 * weak
+/// half is the beat ([`ACCENT_RATIO`], [`FULL_BAND_ACCENT`]); `slack` (1 offline)
+/// scales the lower bounds, for the online tracker's hysteresis.
+pub(crate) fn is_subdivision(
+    strong: f32,
+    weak: f32,
+    bass_strong: f32,
+    bass_weak: f32,
+    slack: f32,
+) -> bool {
+    strong > slack * FULL_BAND_ACCENT.0 * weak
         && strong <= FULL_BAND_ACCENT.1 * weak
-        && bass_strong > ACCENT_RATIO * bass_weak
+        && bass_strong > slack * ACCENT_RATIO * bass_weak
 }

@@ -39,6 +39,11 @@ const KEEP_DOUBLE: f32 = 0.7;
 /// Beats since the last tempo change the accent check needs (four of each half), as
 /// the offline check needs eight tracked beats.
 const ACCENT_BEATS: f32 = 8.0;
+/// Fraction of the accent check's lower bounds that keeps a slower level once the
+/// tracker is at it (hysteresis: the accents of a song come and go within its bars).
+/// Measured on the 100 GTZAN excerpts (`docs/decisions/2026-12-25-online-accent-check.md`):
+/// online F 0.746 at 1 (none), 0.749 at 0.9, 0.752 at 0.7, 0.750 at 0.6.
+const KEEP_ACCENT: f32 = 0.7;
 /// Confidence under which no beat is flagged.
 const MIN_CONFIDENCE: f32 = 0.1;
 
@@ -276,12 +281,15 @@ impl OnlineBeatTracker {
                 }
                 // The offline tracker's accent check, on the last beats heard: a pulse
                 // whose every other beat is clearly accented in both bands is a
-                // subdivision, and its stronger half is the beat (at most twice).
+                // subdivision, and its stronger half is the beat (at most twice); a
+                // slower level the tracker is at is kept on weaker accents.
                 for _ in 0..usize::from(bass_band) * 2 {
                     let slower = 30.0 * self.fps / period;
+                    let kept = (self.period / (2.0 * period) - 1.0).abs() < SAME_TEMPO;
+                    let slack = if kept { KEEP_ACCENT } else { 1.0 };
                     if slower < MIN_BPM / 1.03
                         || since_change < ACCENT_BEATS * period
-                        || !self.alternates(t, period)
+                        || !self.alternates(t, period, slack)
                     {
                         break;
                     }
@@ -415,9 +423,10 @@ impl OnlineBeatTracker {
 
     /// Whether the beats of a pulse of `period` frames heard since the last tempo change
     /// (at most [`PHASE_BEATS`], placed as [`Self::best_phase`] places them) alternate
-    /// strong and weak as a subdivision does ([`is_subdivision`]): the raw onsets, the
-    /// largest within a frame of each beat, as the offline check reads them.
-    fn alternates(&mut self, t: f64, period: f32) -> bool {
+    /// strong and weak as a subdivision does ([`is_subdivision`], its lower bounds
+    /// times `slack`): the raw onsets, the largest within a frame of each beat, as the
+    /// offline check reads them.
+    fn alternates(&mut self, t: f64, period: f32, slack: f32) -> bool {
         let phase = self.best_phase(t, period);
         let since = (t - self.change_at) as f32;
         let beats = ((since / period).floor() as usize + 1).clamp(1, PHASE_BEATS);
@@ -439,9 +448,9 @@ impl OnlineBeatTracker {
         let (f0, f1) = (mean(full[0], count[0]), mean(full[1], count[1]));
         let (b0, b1) = (mean(bass[0], count[0]), mean(bass[1], count[1]));
         if f0 >= f1 {
-            is_subdivision(f0, f1, b0, b1)
+            is_subdivision(f0, f1, b0, b1, slack)
         } else {
-            is_subdivision(f1, f0, b1, b0)
+            is_subdivision(f1, f0, b1, b0, slack)
         }
     }
 

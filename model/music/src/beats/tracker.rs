@@ -205,7 +205,7 @@ fn track_levels(onset: &[f32], bass: Option<&[f32]>, fps: f32) -> BeatTrack {
             } else {
                 (odd, even, bass_odd, bass_even)
             };
-            if !is_subdivision(strong, weak, bass_strong, bass_weak) {
+            if !is_subdivision(strong, weak, bass_strong, bass_weak, 1.0) {
                 break;
             }
             let first = usize::from(odd > even);
