@@ -221,15 +221,22 @@ fn half_time_steps_on_the_stronger_half_of_the_beats_whichever_comes_first() {
     );
 }
 
-/// The online tracker's beats after `from_s` and the tempo it ends on.
-fn online(audio: &Audio, from_s: f64) -> (Vec<f64>, f32) {
+/// The online tracker over `audio`, scored from `from_s` on: the tempo it ends on and the
+/// F-measure (±70 ms) of the beats it flags from then against the `truth` from then.
+fn online_from(audio: &Audio, truth: &[f64], from_s: f64) -> (f32, f64) {
     let frames = extract_frames(audio).unwrap();
-    let beats = frames
+    let beats: Vec<f64> = frames
         .iter()
         .filter(|f| f.beat.is_beat && f.beat.last_beat_s >= from_s)
         .map(|f| f.beat.last_beat_s)
         .collect();
-    (beats, frames.last().map_or(0.0, |f| f.beat.tempo_bpm))
+    let truth: Vec<f64> = truth
+        .iter()
+        .copied()
+        .filter(|&t| t >= from_s - 0.035)
+        .collect();
+    let tempo = frames.last().map_or(0.0, |f| f.beat.tempo_bpm);
+    (tempo, f_measure(&truth, &beats, 0.07))
 }
 
 #[test]
@@ -243,9 +250,7 @@ fn the_online_tracker_takes_a_subdivision_at_its_beat_and_keeps_a_backbeat() {
         .into_iter()
         .chain([90.0, 120.0, 140.0].map(|bpm| ("backbeat", bpm, drum_track(bpm, 20.0, SR, 0.25))));
     for (kind, bpm, (audio, truth)) in cases {
-        let (beats, tempo) = online(&audio, 10.0);
-        let truth: Vec<f64> = truth.into_iter().filter(|&t| t >= 10.0 - 0.035).collect();
-        let f = f_measure(&truth, &beats, 0.07);
+        let (tempo, f) = online_from(&audio, &truth, 10.0);
         let err = (f64::from(tempo) / bpm - 1.0).abs();
         report.push(format!("{kind} {bpm} BPM: {tempo:.1} BPM, F {f:.3}"));
         ok &= err < 0.02 && f >= 0.9;
@@ -267,9 +272,7 @@ fn the_online_tracker_keeps_the_beat_when_the_accents_weaken() {
     let mut ok = true;
     for bpm in [80.0, 90.0, 100.0] {
         let (audio, truth) = rock_beat_with(bpm, 40.0, 0.3, (15.0, GAIN));
-        let (beats, tempo) = online(&audio, 20.0);
-        let truth: Vec<f64> = truth.into_iter().filter(|&t| t >= 20.0 - 0.035).collect();
-        let f = f_measure(&truth, &beats, 0.07);
+        let (tempo, f) = online_from(&audio, &truth, 20.0);
         let err = (f64::from(tempo) / bpm - 1.0).abs();
         report.push(format!("{bpm} BPM: {tempo:.1} BPM, F {f:.3}"));
         ok &= err < 0.02 && f >= 0.9;
