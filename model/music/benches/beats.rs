@@ -1,4 +1,5 @@
-//! Online beat tracker cost per frame (one band, and with the bass band), and the offline tracker on a minute of onsets.
+//! Online beat tracker cost per frame (one band, and with the bass band), and the offline
+//! tracker on a minute of onsets.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use music::audio::synth::drum_track;

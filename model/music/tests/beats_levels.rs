@@ -1,9 +1,9 @@
-//! The trackers' tempo octave (offline and online) and sub-frame beat times, on synthetic drums:
-//! eighth-note hats between a kick and a snare are a subdivision, not the beat (the
-//! accent check of `beat_track_bands`); a backbeat (snare on 2 and 4 over a kick on every
-//! beat) is not halved; beats fall between feature frames, so the tempo read off the
-//! tracked beats (median inter-beat interval, as mir_eval reads it) is not rounded to a
-//! whole number of frames.
+//! The trackers' tempo octave (offline and online) and sub-frame beat times, on
+//! synthetic drums: eighth-note hats between a kick and a snare are a subdivision, not
+//! the beat (the accent check of `beat_track_bands`, and the online tracker's); a
+//! backbeat (snare on 2 and 4 over a kick on every beat) is not halved; beats fall
+//! between feature frames, so the tempo read off the tracked beats (median inter-beat
+//! interval, as mir_eval reads it) is not rounded to a whole number of frames.
 
 use music::audio::synth::drum_track;
 use music::audio::Audio;

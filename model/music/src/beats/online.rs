@@ -74,10 +74,11 @@ pub struct BeatState {
 /// with a double-tempo check for an even fast pulse, then the offline tracker's accent
 /// check on the last 16 beats heard (with a bass band of its own: a pulse whose every
 /// other beat is clearly louder in both bands is a subdivision, and the tempo halves);
-/// a different tempo is adopted once it persists for 1 s. A short autocorrelation (0.75 s) watches for tempo changes:
-/// when the current tempo, its double and its half all explain the last second less
-/// than half as well as the short-term best for 0.2 s, the long memory is replaced by
-/// the short one, so a new tempo is followed within about two beats.
+/// a different tempo is adopted once it persists for 1 s. A short autocorrelation
+/// (0.75 s) watches for tempo changes: when the current tempo, its double and its half
+/// all explain the last second less than half as well as the short-term best for 0.2 s,
+/// the long memory is replaced by the short one, so a new tempo is followed within
+/// about two beats.
 ///
 /// **Phase**: a comb of the last 16 beat periods (since the last tempo change) slides
 /// over the detrended full-band and bass-band envelopes; the phase maximising the
@@ -421,6 +422,13 @@ impl OnlineBeatTracker {
             .sum()
     }
 
+    /// Beats of a pulse of `p` frames heard since the last tempo change, as of frame `t`:
+    /// 1 to [`PHASE_BEATS`].
+    fn beats_heard(&self, t: f64, p: f32) -> usize {
+        let since = (t - self.change_at) as f32;
+        ((since / p).floor() as usize + 1).clamp(1, PHASE_BEATS)
+    }
+
     /// Whether the beats of a pulse of `period` frames heard since the last tempo change
     /// (at most [`PHASE_BEATS`], placed as [`Self::best_phase`] places them) alternate
     /// strong and weak as a subdivision does ([`is_subdivision`], its lower bounds
@@ -428,8 +436,7 @@ impl OnlineBeatTracker {
     /// offline check reads them.
     fn alternates(&mut self, t: f64, period: f32, slack: f32) -> bool {
         let phase = self.best_phase(t, period);
-        let since = (t - self.change_at) as f32;
-        let beats = ((since / period).floor() as usize + 1).clamp(1, PHASE_BEATS);
+        let beats = self.beats_heard(t, period);
         let peak = |buf: &[f32], back: f32| {
             let b = back.round().max(0.0) as usize;
             (b.saturating_sub(1)..=b + 1)
@@ -458,8 +465,7 @@ impl OnlineBeatTracker {
     /// of period `p` frames.
     fn best_phase(&mut self, t: f64, p: f32) -> f32 {
         let steps = ((p / PHASE_STEP).ceil() as usize).min(self.comb_full.len());
-        let since = (t - self.change_at) as f32;
-        let beats = ((since / p).floor() as usize + 1).clamp(1, PHASE_BEATS);
+        let beats = self.beats_heard(t, p);
         let (mut top_full, mut top_bass) = (f32::MIN_POSITIVE, f32::MIN_POSITIVE);
         for i in 0..steps {
             let phase = i as f32 * PHASE_STEP;
