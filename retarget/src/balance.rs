@@ -231,6 +231,22 @@ struct Leg {
     joints: Vec<usize>,
 }
 
+/// The servos between the trunk and link `link` (a sole's), trunk first: at most `max`
+/// of them (a longer chain is cut off at its `max` servos nearest the link).
+pub(crate) fn leg_chain(body: &BodyModel, link: usize, max: usize) -> Vec<usize> {
+    let mut joints = Vec::new();
+    let mut cur = Some(link);
+    while let Some(l) = cur {
+        if l == 0 || joints.len() >= max {
+            break;
+        }
+        joints.push(l - 1);
+        cur = body.links.get(l).and_then(|b| b.parent);
+    }
+    joints.reverse();
+    joints
+}
+
 /// A half-plane `n · s ≥ b` over the 2-D COM shift `s` (x, z).
 #[derive(Debug, Clone, Copy, Default)]
 struct HalfPlane {
@@ -305,15 +321,7 @@ impl Balance {
                 ));
             }
             for s in &body.soles {
-                let mut joints = Vec::new();
-                let mut cur = Some(s.link);
-                while let Some(l) = cur {
-                    if l == 0 || joints.len() > MAX_LEG_JOINTS {
-                        break;
-                    }
-                    joints.push(l - 1);
-                    cur = body.links[l].parent;
-                }
+                let joints = leg_chain(&body, s.link, MAX_LEG_JOINTS + 1);
                 if joints.len() < 3 || joints.len() > MAX_LEG_JOINTS {
                     return Err(RigError::field(
                         &rig.source,
@@ -325,7 +333,6 @@ impl Balance {
                         ),
                     ));
                 }
-                joints.reverse();
                 legs.push(Leg { sole: *s, joints });
             }
         }

@@ -28,6 +28,7 @@ mod rig_toml;
 pub mod rotation;
 pub mod safety;
 pub mod skeleton;
+pub mod stabilizer;
 pub mod urdf;
 
 pub use body::{Actuator, BodyLink, BodyModel, Capsule, Sole, Support};

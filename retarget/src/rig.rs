@@ -454,6 +454,58 @@ pub struct Rig {
     /// The physical body (masses, collision capsules, soles, servo torque), when the rig
     /// file gives one.
     pub body: Option<BodyModel>,
+    /// A gyro on the base link read over the servo bus, when the rig has one: what lets
+    /// a standing rig's output loop damp the rocking on its soles that an open-loop
+    /// balance plan cannot see.
+    pub imu: Option<Imu>,
+}
+
+/// A rate gyro on the rig's base link that answers on the servo bus as a Protocol 2.0
+/// device (such as the sub-controller board of a Dynamixel humanoid), read each output
+/// tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Imu {
+    /// Bus id (1..=252, not a servo's).
+    pub id: u8,
+    /// Control-table address of the three rates: signed 16-bit, little endian, sensor
+    /// x, y, z in order.
+    pub gyro_address: u16,
+    /// Degrees per second of one unit of a rate register.
+    pub gyro_dps_per_unit: f32,
+    /// The base link's unit axis each sensor axis (x, y, z) points along: how the board
+    /// is mounted.
+    pub axes: [Vec3; 3],
+    /// Gain of the ankles' gyro damping on a standing rig (s; see
+    /// [`crate::stabilizer`]).
+    pub damping_s: f32,
+}
+
+impl Imu {
+    /// The base link's angular velocity (rad/s, base frame) from the three raw rates.
+    pub fn rate_from_raw(&self, raw: [i16; 3]) -> Vec3 {
+        let k = self.gyro_dps_per_unit.to_radians();
+        self.axes
+            .iter()
+            .zip(raw)
+            .fold(Vec3::ZERO, |w, (a, r)| w + *a * (f32::from(r) * k))
+    }
+
+    /// The raw rates a board mounted so would report for the base's angular velocity
+    /// `w_rad_s` (base frame), saturating at the registers' range: what a simulated
+    /// board answers.
+    pub fn raw_from_rate(&self, w_rad_s: Vec3) -> [i16; 3] {
+        let k = self.gyro_dps_per_unit.to_radians();
+        self.axes.map(|a| {
+            let units = w_rad_s.dot(a) / k;
+            if units.is_finite() {
+                units
+                    .round()
+                    .clamp(f32::from(i16::MIN), f32::from(i16::MAX)) as i16
+            } else {
+                0
+            }
+        })
+    }
 }
 
 impl Default for Rig {
@@ -472,6 +524,7 @@ impl Default for Rig {
             urdf: None,
             support: Support::Mounted,
             body: None,
+            imu: None,
         }
     }
 }
@@ -597,6 +650,13 @@ impl Rig {
                     path,
                     f("id"),
                     format!("duplicate id {} (also servo \"{other}\")", s.id),
+                ));
+            }
+            if self.imu.is_some_and(|m| m.id == s.id) {
+                return Err(RigError::field(
+                    path,
+                    f("id"),
+                    format!("id {} is the imu's too", s.id),
                 ));
             }
             if names.insert(&s.name, s.id).is_some() {

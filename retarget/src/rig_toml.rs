@@ -48,14 +48,20 @@
 //! width_m = 0.05
 //! below_m = 0.024                   # the sole's bottom under the ankle axis
 //! # ankle_xyz = [0, 0, 0]           # a point on the ankle axis in the link frame
+//! [imu]                             # optional: a rate gyro on the base, on the servo bus
+//! id = 200                          # its Protocol 2.0 id
+//! gyro_address = 32                 # three int16 rates (x, y, z), little endian
+//! gyro_dps_per_unit = 0.061         # deg/s per unit (here ±2000 deg/s over ±32768)
+//! axes = ["x", "y", "z"]            # the base axis each sensor axis points along
+//! damping_s = 0.05                  # standing rigs: ankle gyro damping gain (0 = off)
 //! ```
 //!
 //! PWM servos: `controller = { type = "pwm", kind = "maestro", channel = 3, us_per_deg = 10, center_us = 1500 }`.
 
 use crate::body::{capsule_mass_properties, Actuator, BodyLink, BodyModel, Capsule, Sole, Support};
 use crate::rig::{
-    mat3_from_rpy, servo_label, smpl_joint_index, Controller, Drive, FaultPolicy, JointGeometry,
-    Limb, LimbVector, PwmKind, Rig, Servo,
+    mat3_from_rpy, servo_label, smpl_joint_index, Controller, Drive, FaultPolicy, Imu,
+    JointGeometry, Limb, LimbVector, PwmKind, Rig, Servo,
 };
 use crate::rig_error::{line_col, RigError};
 use crate::skeleton::Joint;
@@ -82,6 +88,66 @@ struct RigToml {
     base: Option<LinkBodyToml>,
     #[serde(rename = "sole", default)]
     soles: Vec<SoleToml>,
+    imu: Option<ImuToml>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ImuToml {
+    id: u8,
+    gyro_address: u16,
+    gyro_dps_per_unit: f32,
+    axes: [String; 3],
+    damping_s: Option<f32>,
+}
+
+fn build_imu(t: ImuToml, path: &Path) -> Result<Imu, RigError> {
+    if !(1..=252).contains(&t.id) {
+        return Err(RigError::field(
+            path,
+            "imu.id",
+            format!("{} is outside 1..=252", t.id),
+        ));
+    }
+    if !(t.gyro_dps_per_unit.is_finite() && t.gyro_dps_per_unit > 0.0) {
+        return Err(RigError::field(
+            path,
+            "imu.gyro_dps_per_unit",
+            format!("{} must be a positive number", t.gyro_dps_per_unit),
+        ));
+    }
+    let mut axes = [Vec3::ZERO; 3];
+    for (k, name) in t.axes.iter().enumerate() {
+        axes[k] = parse_axis_name(name).ok_or_else(|| {
+            RigError::field(
+                path,
+                "imu.axes",
+                format!("`{name}` is not an axis (x, y, z, with an optional sign)"),
+            )
+        })?;
+    }
+    if axes[0].cross(axes[1]).dot(axes[2]).abs() < 0.5 {
+        return Err(RigError::field(
+            path,
+            "imu.axes",
+            "the three sensor axes must point along three different base axes",
+        ));
+    }
+    let damping_s = t.damping_s.unwrap_or(crate::stabilizer::DEFAULT_GAIN_S);
+    if !(damping_s.is_finite() && (0.0..=0.5).contains(&damping_s)) {
+        return Err(RigError::field(
+            path,
+            "imu.damping_s",
+            format!("{damping_s} is outside 0..=0.5 (0 turns the damping off)"),
+        ));
+    }
+    Ok(Imu {
+        id: t.id,
+        gyro_address: t.gyro_address,
+        gyro_dps_per_unit: t.gyro_dps_per_unit,
+        axes,
+        damping_s,
+    })
 }
 
 #[derive(Debug, Default, Clone, Deserialize)]
@@ -681,6 +747,7 @@ pub(crate) fn parse_rig_toml(
             ))
         }
     };
+    let imu = raw.imu.map(|t| build_imu(t, path)).transpose()?;
     let base_body = raw.base.unwrap_or_default();
     let mut body = match &urdf {
         Some((u, upath)) => {
@@ -775,6 +842,7 @@ pub(crate) fn parse_rig_toml(
         urdf: urdf.map(|(_, p)| p),
         support,
         body,
+        imu,
     };
     rig.validate(true)?;
     Ok(rig)

@@ -725,6 +725,7 @@ impl Urdf {
             urdf: Some(origin.to_path_buf()),
             support: crate::body::Support::Mounted,
             body,
+            imu: None,
         };
         rig.validate(false)?;
         Ok(rig)

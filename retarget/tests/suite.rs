@@ -13,5 +13,6 @@ mod retarget_bvh;
 mod retarget_mapping;
 mod rig_body;
 mod rig_config;
+mod rig_imu;
 mod rig_limits_props;
 mod rotation_props;

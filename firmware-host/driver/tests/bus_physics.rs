@@ -223,3 +223,129 @@ fn a_rig_without_a_body_is_refused_with_one_line() {
         .to_string();
     assert!(e.contains("substep_hz"), "{e}");
 }
+
+/// humanoid20 standing at rest gets a kick (both ankles pitched by `kick_deg` for
+/// 80 ms, then back), then stands on for 3 s, its goals set at 50 Hz as the output loop
+/// does, with the ankles' gyro damping at `gain_s` (0: open loop) from the plant's
+/// gyro. Returns the trunk tilt (degrees) per tick after the kick, and whether it fell.
+fn kicked(kick_deg: f32, gain_s: f32) -> (Vec<f32>, bool) {
+    use driver::bus::sim::Plant;
+    use retarget::stabilizer::GyroDamping;
+    let rig = rig("humanoid20");
+    let mut p = PhysicsRig::new(&rig, PhysicsOptions::default()).unwrap();
+    let rest = rig.rest_pose_deg();
+    let mut damping = GyroDamping::new(&rig, gain_s);
+    let ankles: Vec<usize> = ["left_ankle_pitch", "right_ankle_pitch"]
+        .iter()
+        .map(|n| rig.servo_by_name(n).unwrap().0)
+        .collect();
+    p.set_torque(true);
+    p.set_goals_deg(&rest);
+    p.step_to(1.0);
+    let mut offsets = vec![0.0f32; rest.len()];
+    let mut tilt = Vec::new();
+    let mut t = 1.0;
+    while t < 4.1 {
+        let mut goal = rest.clone();
+        if t < 1.08 {
+            for &a in &ankles {
+                goal[a] += kick_deg;
+            }
+        }
+        if let (Some(d), Some(w)) = (damping.as_mut(), p.gyro_rad_s()) {
+            d.offsets_deg(&goal, w, &mut offsets);
+            for (g, o) in goal.iter_mut().zip(&offsets) {
+                *g += o;
+            }
+        }
+        p.set_goals_deg(&goal);
+        t += 0.02;
+        p.step_to(t);
+        if t > 1.08 {
+            tilt.push(p.state().trunk_tilt_deg);
+        }
+    }
+    (tilt, p.physics_summary().fell)
+}
+
+#[test]
+fn gyro_damping_at_the_ankles_calms_a_kicked_rig() {
+    // Open loop, a kicked humanoid20 rocks on its soles for seconds; with the damping
+    // the rocking dies out. The last second of the three after the kick, the trunk
+    // tilt's swing (max − min; a slid foot may leave a static lean):
+    let last_s = |tilt: &[f32]| {
+        let w = &tilt[tilt.len() - 50..];
+        let (lo, hi) = w.iter().fold((f32::INFINITY, 0.0f32), |(lo, hi), t| {
+            (lo.min(*t), hi.max(*t))
+        });
+        hi - lo
+    };
+    for kick in [4.0, 8.0] {
+        let (open, fell_open) = kicked(kick, 0.0);
+        let (damped, fell_damped) = kicked(kick, retarget::stabilizer::DEFAULT_GAIN_S);
+        let (o, d) = (last_s(&open), last_s(&damped));
+        eprintln!("kick {kick}°: last-second tilt swing open loop {o:.2}°, damped {d:.2}°");
+        assert!(!fell_open && !fell_damped);
+        assert!(o > 0.3, "open loop does not rock: {o}");
+        assert!(d < 0.25 * o, "damped {d} vs open loop {o}");
+    }
+}
+
+#[test]
+fn the_gyro_board_on_the_bus_reads_the_trunks_rotation() {
+    // humanoid20 limp: it falls, and the gyro read over the bus (id 200, int16 rates)
+    // follows the engine's base rotation within a register unit.
+    let rig = rig("humanoid20");
+    let clock = SimClock::new();
+    let c: Arc<dyn Clock> = Arc::new(clock.clone());
+    let mut bus =
+        physics_bus(&rig, c, PhysicsOptions::default(), SimBusOptions::default()).unwrap();
+    let at_rest = bus.read_gyro_rad_s().unwrap().unwrap();
+    assert!(at_rest.length() < 0.01, "{at_rest}");
+    let unit = rig.imu.unwrap().gyro_dps_per_unit.to_radians();
+    let mut fastest = 0.0f32;
+    for k in 1..=60 {
+        clock.sleep_until(f64::from(k) * 0.025);
+        let read = bus.read_gyro_rad_s().unwrap().unwrap();
+        let truth = {
+            let d = driver::bus::sim::lock(bus.device());
+            d.plant().and_then(|p| p.gyro_rad_s()).unwrap()
+        };
+        assert!(
+            (read - truth).abs().max_element() <= unit,
+            "{read} vs {truth}"
+        );
+        fastest = fastest.max(read.length());
+    }
+    assert!(
+        fastest > 1.0,
+        "the falling trunk turned at most {fastest} rad/s"
+    );
+    assert!(bus.physics_summary().unwrap().fell);
+}
+
+#[test]
+fn a_gyro_board_that_does_not_answer_leaves_the_rig_open_loop() {
+    use driver::bus::sim::FaultSpec;
+    let rig = rig("humanoid20");
+    let c: Arc<dyn Clock> = Arc::new(SimClock::new());
+    let opts = SimBusOptions {
+        faults: FaultSpec::parse("dead=200@0").unwrap(),
+        ..SimBusOptions::default()
+    };
+    let mut bus = physics_bus(&rig, c, PhysicsOptions::default(), opts).unwrap();
+    // The bus opened (the servos answer); the gyro is not read.
+    assert_eq!(bus.read_gyro_rad_s().unwrap(), None);
+    // A rig without the board in its file: nothing is read either.
+    let mut open_loop = rig.clone();
+    open_loop.imu = None;
+    let c: Arc<dyn Clock> = Arc::new(SimClock::new());
+    let mut bus = physics_bus(
+        &open_loop,
+        c,
+        PhysicsOptions::default(),
+        SimBusOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(bus.read_gyro_rad_s().unwrap(), None);
+}

@@ -5,7 +5,8 @@
 //! only sends fixed-size frames, which does not allocate either, so any allocation in the
 //! window comes from the loop. The loop publishes every tick to a control page's view
 //! ([`ShowView`]) that a reader thread copies as fast as it can (the reader copies into
-//! fixed-size values, so it allocates nothing either).
+//! fixed-size values, so it allocates nothing either). The ankles' gyro damping of a
+//! standing rig (humanoid20's, which has as many servos) is on, fed by the bus's gyro.
 
 use driver::clock::{Clock, SimClock};
 use driver::output::testing::FakeBus;
@@ -59,11 +60,17 @@ fn steady_state_ticks_do_not_allocate() {
         on_fault: FaultAction::DropServo,
         soft_move_min_s: 0.0,
         hold_on_fault: false,
+        damping: retarget::stabilizer::GyroDamping::new(
+            &retarget::rig::Rig::open("humanoid20").unwrap(),
+            retarget::stabilizer::DEFAULT_GAIN_S,
+        ),
     };
+    assert!(rig.damping.is_some());
     let sim = SimClock::new();
     let clock: Arc<dyn Clock> = Arc::new(sim.clone());
     let (bus, h) = FakeBus::new(&vec![0.0; n], clock.clone());
     h.state().record = false;
+    h.state().gyro = Some(glam::Vec3::new(0.2, 0.0, -0.1));
     let view = ShowView::new();
     let cfg = OutputConfig {
         rate_hz: 100.0,

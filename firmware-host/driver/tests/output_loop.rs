@@ -429,3 +429,52 @@ fn realtime_priority_is_not_applied_on_a_simulated_clock() {
     assert!(!report.realtime);
     assert_eq!(report.end, EndReason::StreamEnded);
 }
+
+#[test]
+fn a_standing_rigs_ankles_get_the_gyros_damping_while_it_dances() {
+    use glam::Vec3;
+    use retarget::stabilizer::{GyroDamping, DEFAULT_GAIN_S};
+    let rig = retarget::rig::Rig::open("humanoid20").expect("humanoid20");
+    let rest = rig.rest_pose_deg();
+    // The trunk pitching forward and rolling, as a rocking sole turns it.
+    let w = Vec3::new(0.3, 0.0, -0.2);
+    let run = |gyro: Option<Vec3>| {
+        let (handle, bus, _sim) = spawn_sim(rig.clone(), &rest, cfg(50.0));
+        bus.state().gyro = gyro;
+        let r = rest.clone();
+        feed(&handle, 5.0, true, move |_| r.clone());
+        let report = handle.wait().expect("report");
+        assert_eq!(report.end, EndReason::StreamEnded);
+        assert_eq!(report.gyro_errors, 0);
+        let w = bus.state().writes.clone();
+        w
+    };
+    let mut want = vec![0.0f32; rest.len()];
+    let mut d = GyroDamping::new(&rig, DEFAULT_GAIN_S).expect("a standing rig");
+    d.offsets_deg(&rest, w, &mut want);
+    let ankles = d.ankles().to_vec();
+    assert!(ankles.iter().all(|&a| want[a].abs() > 0.3), "{want:?}");
+    let mut checked = 0;
+    for gyro in [Some(w), None] {
+        for (t, cmd) in run(gyro) {
+            // Dancing (after the 1.5-s soft start), before the stream ends.
+            if !(2.0..4.5).contains(&t) {
+                continue;
+            }
+            for i in 0..rest.len() {
+                let expect = match gyro {
+                    Some(_) if ankles.contains(&i) => rest[i] + want[i],
+                    _ => rest[i],
+                };
+                assert!(
+                    (cmd[i] - expect).abs() < 0.05,
+                    "t {t:.2} {}: {} vs {expect} (gyro {gyro:?})",
+                    rig.servos[i].name,
+                    cmd[i]
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked > 200, "{checked} ticks checked");
+}

@@ -90,6 +90,7 @@ fn output_jitter(a: JitterArgs) -> anyhow::Result<()> {
         on_fault: FaultAction::StopRig,
         soft_move_min_s: 0.0,
         hold_on_fault: false,
+        damping: None,
     };
     let s = jitter::measure(None, rig, cfg, a.seconds).context("output jitter run")?;
     print_stats(

@@ -89,6 +89,10 @@ pub struct Args {
     /// dance falls without it.
     #[arg(long)]
     pub no_balance: bool,
+    /// Do not read the rig's gyro: no ankle damping, the standing rig is balanced open
+    /// loop (to compare, or for a rig built without the gyro board its file names).
+    #[arg(long)]
+    pub no_gyro: bool,
     /// Write no preview GIF.
     #[arg(long, conflicts_with = "preview")]
     pub no_preview: bool,
@@ -122,7 +126,10 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
     if args.fast && !simulated_bus(&spec) {
         bail!("--fast (simulated time) only works with --bus sim or physics, not `{spec}`");
     }
-    let rig = rig_or_default(args.dance.rig.as_deref())?;
+    let mut rig = rig_or_default(args.dance.rig.as_deref())?;
+    if args.no_gyro {
+        rig.imu = None;
+    }
     rig.check_retargetable()
         .with_context(|| format!("rig {} cannot be danced", rig.source.display()))?;
     let genre = args.dance.genre.as_deref().map(parse_genre).transpose()?;

@@ -46,6 +46,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let clock: Arc<dyn Clock> = Arc::new(SystemClock::new());
     let baud = (args.baud > 0).then_some(args.baud);
     let mut device = SimDevice::new(&servos, faults.clone(), clock, baud)?;
+    device.set_imu(rig.imu);
     if args.return_delay_us > 508 {
         anyhow::bail!(
             "--return-delay-us {}: the XL430 allows at most 508 µs (254 × 2 µs)",

@@ -10,7 +10,7 @@
 
 use crate::bus::link::{DxlLink, LinkError, StatusReply};
 use crate::bus::{BusError, FoundServo, ServoBus, ServoHealth};
-use retarget::rig::{Controller, Rig, Servo};
+use retarget::rig::{Controller, Imu, Rig, Servo};
 use servo_protocol::xseries as addr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -66,6 +66,8 @@ pub struct DxlBus<L: DxlLink> {
     entries: Vec<u8>,
     alerts: Vec<usize>,
     results: Vec<(usize, Result<StatusReply, LinkError>)>,
+    /// The rig's gyro board on this link, if it has one.
+    imu: Option<Imu>,
 }
 
 impl<L: DxlLink> std::fmt::Debug for DxlBus<L> {
@@ -178,7 +180,20 @@ impl<L: DxlLink> DxlBus<L> {
             entries: Vec::with_capacity(n * 9),
             alerts: Vec::with_capacity(n),
             results: Vec::with_capacity(n),
+            imu: None,
         };
+        if let Some(imu) = rig.imu {
+            // A rig file may name a gyro board the rig was built without: dance open
+            // loop rather than time out on it every tick.
+            match bus.link.ping(imu.id) {
+                Ok(_) => bus.imu = Some(imu),
+                Err(e) => tracing::warn!(
+                    id = imu.id,
+                    error = %e,
+                    "the rig's gyro does not answer a ping: dancing without ankle damping"
+                ),
+            }
+        }
         bus.write_profiles(None)?;
         Ok(bus)
     }
@@ -283,6 +298,31 @@ impl<L: DxlLink> ServoBus for DxlBus<L> {
         self.link
             .sync_write(addr::GOAL_POSITION, 4, &self.entries)
             .map_err(|e| link_to_bus(e, &self.link.port_name()))
+    }
+
+    fn read_gyro_rad_s(&mut self) -> Result<Option<glam::Vec3>, BusError> {
+        let Some(imu) = self.imu else {
+            return Ok(None);
+        };
+        let reply = self
+            .link
+            .read(imu.id, imu.gyro_address, 6)
+            .map_err(|e| link_to_bus(e, &self.link.port_name()))?;
+        let d = &reply.data;
+        if d.len() != 6 {
+            return Err(BusError::Protocol(format!(
+                "{}: the imu (id {}) answered {} bytes for its 6 bytes of rates",
+                self.link.port_name(),
+                imu.id,
+                d.len()
+            )));
+        }
+        let raw = [
+            i16::from_le_bytes([d[0], d[1]]),
+            i16::from_le_bytes([d[2], d[3]]),
+            i16::from_le_bytes([d[4], d[5]]),
+        ];
+        Ok(Some(imu.rate_from_raw(raw)))
     }
 
     fn read_positions_deg(&mut self, out: &mut [f32]) -> Result<(), BusError> {

@@ -135,6 +135,11 @@ pub trait ServoBus: Send {
     fn physics_summary(&self) -> Option<sim::PhysicsSummary> {
         None
     }
+    /// The rig's gyro, read now: the base link's angular velocity (rad/s, base frame);
+    /// `Ok(None)` for a bus without one (the default).
+    fn read_gyro_rad_s(&mut self) -> Result<Option<glam::Vec3>, BusError> {
+        Ok(None)
+    }
     /// A human-readable description (the spec string).
     fn describe(&self) -> String;
 }

@@ -366,6 +366,7 @@ impl SimBus {
                 spec: "sim".into(),
                 reason: e.to_string(),
             })?;
+        device.set_imu(rig.imu);
         let delay_units = i64::from((opts.return_delay_us / 2).min(254));
         for c in &servos {
             if let Some(s) = device.servo_mut(c.id) {
@@ -437,6 +438,9 @@ impl SimBus {
 impl ServoBus for SimBus {
     fn write_positions_deg(&mut self, targets_deg: &[f32]) -> Result<(), BusError> {
         self.inner.write_positions_deg(targets_deg)
+    }
+    fn read_gyro_rad_s(&mut self) -> Result<Option<glam::Vec3>, BusError> {
+        self.inner.read_gyro_rad_s()
     }
     fn read_positions_deg(&mut self, out: &mut [f32]) -> Result<(), BusError> {
         self.inner.read_positions_deg(out)

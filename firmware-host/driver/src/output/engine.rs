@@ -91,6 +91,11 @@ pub(crate) struct Engine {
     cmd: Vec<f32>,
     /// Present positions read this tick.
     pos: Vec<f32>,
+    /// The gyro's last reading (base frame, rad/s), when the rig's damping is on and the
+    /// read succeeded.
+    gyro: Option<glam::Vec3>,
+    /// The damping's offsets this tick (degrees per servo; zero off the ankles).
+    damping_deg: Vec<f32>,
     /// Latest finite present position per servo (NaN until known).
     last_pos: Vec<f32>,
     /// Since when a standing rig is held in place after a fault (then the run ends).
@@ -201,6 +206,7 @@ impl Engine {
             timing: TickTiming::new(period_s),
             estop_latency_s: None,
             physics: None,
+            gyro_errors: 0,
         };
         shared
             .phase
@@ -216,6 +222,8 @@ impl Engine {
             transition: Transition::new(n),
             window: Window::default(),
             raw: vec![0.0; n],
+            gyro: None,
+            damping_deg: vec![0.0; n],
             cmd,
             last_pos: pos.clone(),
             still_reads: vec![0; n],
@@ -424,7 +432,8 @@ impl Engine {
         // Leaving soft start once every servo is on its target.
         if self.phase == LoopPhase::SoftStart && !matches!(self.source, Source::Pose { .. }) {
             let settled = self.all_live(|s, i| {
-                (s.cmd[i] - s.raw[i]).abs() <= s.cfg.settle_tol_deg || !s.raw[i].is_finite()
+                (s.cmd[i] - s.damping_deg[i] - s.raw[i]).abs() <= s.cfg.settle_tol_deg
+                    || !s.raw[i].is_finite()
             });
             // A coordinated move hands over only at its end (no kink into full speed).
             let settled =
@@ -451,6 +460,9 @@ impl Engine {
         // An e-stop that came during the write goes out before the read.
         if self.estop_requested() {
             return self.estop_now(now);
+        }
+        if self.rig.damping.is_some() {
+            self.read_gyro(now);
         }
 
         let read_now = self.phase == LoopPhase::SoftStop
@@ -540,7 +552,8 @@ impl Engine {
                 Target::Rest => s.rig.rest_deg[i],
                 Target::Raw => s.guard.limits(i).clamp(s.raw[i], s.cmd[i]),
             };
-            let cmd_ok = (s.cmd[i] - goal).abs() <= ON_POSE_DEG
+            // The damping's offset is not a miss: the rig is on the pose it balances about.
+            let cmd_ok = (s.cmd[i] - s.damping_deg[i] - goal).abs() <= ON_POSE_DEG
                 && s.guard.velocity(i).abs() <= ON_POSE_DEG / s.period_s as f32;
             let p = s.last_pos[i];
             // Near the goal, or stopped short of it under load (a P-only position loop
@@ -728,6 +741,15 @@ impl Engine {
                 None
             }
         };
+        // The ankles' gyro damping, about the pose last commanded, whenever the loop moves
+        // the rig (zero without a reading; a hold keeps every servo where it is). It stays
+        // on through soft moves to rest: dropped at once, its offsets would kick the rig.
+        match (self.rig.damping.as_mut(), self.gyro) {
+            (Some(d), Some(g)) if !matches!(drive, Drive::Hold) => {
+                d.offsets_deg(&self.cmd, g, &mut self.damping_deg)
+            }
+            _ => self.damping_deg.fill(0.0),
+        }
         for i in 0..self.n {
             self.cmd[i] = if self.dropped[i] {
                 // Dropped: brake to a stop within bounds, then stay there (frozen).
@@ -737,16 +759,32 @@ impl Engine {
                     Drive::Target(f) => {
                         let t =
                             w.map_or(self.raw[i], |w| self.transition.target(i, self.raw[i], w));
-                        self.guard.step(i, t, f)
+                        self.guard.step(i, t + self.damping_deg[i], f)
                     }
                     Drive::Rest(f) => {
                         let r = self.rig.rest_deg[i];
                         let t = w.map_or(r, |w| self.transition.target(i, r, w));
-                        self.guard.step(i, t, f)
+                        self.guard.step(i, t + self.damping_deg[i], f)
                     }
                     Drive::Hold => self.guard.hold(i),
                 }
             };
+        }
+    }
+
+    /// Reads the gyro for the next tick's damping. A failed read turns the damping off
+    /// until a read succeeds (the rig is then balanced open loop, as without a gyro);
+    /// failures are counted, not fatal.
+    fn read_gyro(&mut self, now: f64) {
+        match self.bus.read_gyro_rad_s() {
+            Ok(g) => self.gyro = g.filter(|g| g.is_finite()),
+            Err(e) => {
+                if self.report.gyro_errors == 0 {
+                    tracing::warn!(t_s = now, error = %e, "gyro read failed: ankle damping off until it answers");
+                }
+                self.report.gyro_errors += 1;
+                self.gyro = None;
+            }
         }
     }
 

@@ -220,6 +220,8 @@ pub struct RunReport {
     pub estop_latency_s: Option<f64>,
     /// The physics rig's account, when the bus simulates one (`--bus physics`).
     pub physics: Option<PhysicsSummary>,
+    /// Failed reads of the rig's gyro (the ankle damping is off while they fail).
+    pub gyro_errors: u64,
 }
 
 impl RunReport {
@@ -268,6 +270,13 @@ impl fmt::Display for RunReport {
             "  bus: {} errors, {} disconnects, {} reconnects (longest outage {:.3} s)",
             self.bus_errors, self.disconnects, self.reconnects, self.longest_outage_s
         )?;
+        if self.gyro_errors > 0 {
+            writeln!(
+                f,
+                "  gyro: {} failed reads (the ankle damping was off while they failed)",
+                self.gyro_errors
+            )?;
+        }
         let pe = &self.timing.period_error;
         if let (Some(med), Some(p99)) = (pe.quantile(0.5), pe.quantile(0.99)) {
             writeln!(

@@ -3,6 +3,7 @@
 use super::frames::MAX_SERVOS;
 use super::guard::ServoLimits;
 use super::OutputError;
+use retarget::stabilizer::GyroDamping;
 
 /// A standing rig's shortest soft move (s): humanoid20's first crouch (knees 0 → 24°)
 /// over 1.5 s keeps its ZMP well inside the soles; done at the soft speed alone (≈ 0.3 s)
@@ -19,7 +20,7 @@ pub enum FaultAction {
 }
 
 /// A rig as the output loop sees it, checked once at spawn.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct OutputRig {
     /// Servo names, rig order (telemetry column names).
     pub names: Vec<String>,
@@ -39,6 +40,9 @@ pub struct OutputRig {
     /// instead of easing to rest: a standing rig (its weight on a stuck joint would fold
     /// it over if the others moved, and it falls if let go).
     pub hold_on_fault: bool,
+    /// The ankles' gyro damping of a standing rig with a gyro on the bus (each tick's
+    /// commands get its offsets; see [`retarget::stabilizer`]); `None`: open loop.
+    pub damping: Option<GyroDamping>,
 }
 
 impl OutputRig {
@@ -112,6 +116,7 @@ impl From<&retarget::rig::Rig> for OutputRig {
                 retarget::Support::Mounted => 0.0,
             },
             hold_on_fault: rig.support == retarget::Support::Standing,
+            damping: GyroDamping::for_rig(rig),
         }
     }
 }

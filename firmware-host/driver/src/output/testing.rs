@@ -61,6 +61,8 @@ pub struct FakeState {
     pub reconnect_attempts: u64,
     /// Faults to switch on at clock times, applied as the clock passes them (in order).
     pub schedule: Vec<(f64, FakeEvent)>,
+    /// What the rig's gyro reads (base frame, rad/s); `None`: the bus has no gyro.
+    pub gyro: Option<glam::Vec3>,
     last_update_s: f64,
 }
 
@@ -161,6 +163,7 @@ impl FakeBus {
             fail_writes: 0,
             reconnect_attempts: 0,
             schedule: Vec::new(),
+            gyro: None,
             last_update_s: clock.now_s(),
         }));
         let bus = Self {
@@ -210,6 +213,14 @@ impl ServoBus for FakeBus {
             s.first_write_after_replug_s = Some(now);
         }
         Ok(())
+    }
+
+    fn read_gyro_rad_s(&mut self) -> Result<Option<glam::Vec3>, BusError> {
+        let s = self.lock();
+        if s.unplugged {
+            return Err(gone());
+        }
+        Ok(s.gyro)
     }
 
     fn read_positions_deg(&mut self, out: &mut [f32]) -> Result<(), BusError> {
@@ -347,6 +358,10 @@ impl<B: ServoBus> ServoBus for RecordingBus<B> {
 
     fn physics_summary(&self) -> Option<crate::bus::sim::PhysicsSummary> {
         self.inner.physics_summary()
+    }
+
+    fn read_gyro_rad_s(&mut self) -> Result<Option<glam::Vec3>, BusError> {
+        self.inner.read_gyro_rad_s()
     }
 
     fn health(&self) -> &[ServoHealth] {

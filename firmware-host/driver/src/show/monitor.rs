@@ -177,6 +177,11 @@ impl ServoBus for MonitoredBus {
         self.inner.physics_summary()
     }
 
+    fn read_gyro_rad_s(&mut self) -> Result<Option<glam::Vec3>, BusError> {
+        let r = self.inner.read_gyro_rad_s();
+        self.failed(r)
+    }
+
     fn health(&self) -> &[ServoHealth] {
         self.inner.health()
     }

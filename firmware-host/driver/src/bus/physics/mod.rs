@@ -609,6 +609,13 @@ impl Plant for PhysicsRig {
     fn summary(&self) -> PhysicsSummary {
         self.physics_summary()
     }
+
+    fn gyro_rad_s(&self) -> Option<Vec3> {
+        let base = self.built.bodies.first()?;
+        let b = self.built.world.bodies.get(*base)?;
+        let world = gv(b.angvel());
+        Some(Mat3::from_quat(gq(*b.rotation())).transpose() * world)
+    }
 }
 
 /// The simulated Dynamixel bus of `rig` with the physics rig behind it: what

@@ -11,6 +11,7 @@ use super::faults::{FaultRng, FaultSpec};
 use super::plant::Plant;
 use super::servo::{SimServo, SimServoConfig};
 use crate::clock::Clock;
+use retarget::rig::Imu;
 use servo_protocol::packet::{encode_status, FrameError, Packet, PacketParser};
 use servo_protocol::{instruction as ins, status_error as se, wire_time_s, BROADCAST_ID};
 use std::sync::Arc;
@@ -18,6 +19,10 @@ use std::sync::Arc;
 /// Capacity of the device's receive buffer and of one packet (enough for a sync write to
 /// all 253 ids).
 pub const PACKET_CAP: usize = 2048;
+
+/// Model number the simulated gyro board answers a ping with (that of the ROBOTIS OP3's
+/// OpenCR sub-controller, a Protocol 2.0 board with a gyro on the trunk).
+pub const IMU_MODEL_NUMBER: u16 = 0x7400;
 
 /// A status packet the device sends.
 #[derive(Debug, Clone, PartialEq)]
@@ -83,6 +88,9 @@ pub struct SimDevice {
     baud: Option<u32>,
     stats: DeviceStats,
     plant: Option<Box<dyn Plant>>,
+    /// A gyro board on the bus (answers reads of its rates: the plant's, or a board at
+    /// rest without one).
+    imu: Option<Imu>,
 }
 
 impl std::fmt::Debug for SimDevice {
@@ -138,6 +146,7 @@ impl SimDevice {
             baud,
             stats: DeviceStats::default(),
             plant: None,
+            imu: None,
         })
     }
 
@@ -205,6 +214,53 @@ impl SimDevice {
     pub fn set_plant(&mut self, plant: Box<dyn Plant>) {
         self.plant = Some(plant);
         self.update();
+    }
+
+    /// Puts a gyro board on the bus at `imu.id` (or takes it off): it answers Read of its
+    /// rate registers with the plant's base rotation rate.
+    pub fn set_imu(&mut self, imu: Option<Imu>) {
+        self.imu = imu;
+    }
+
+    /// The gyro board, if `id` is its and it is alive (a `dead` fault on its id silences
+    /// it like a servo).
+    fn imu_at(&self, id: u8) -> Option<Imu> {
+        let imu = self.imu.filter(|m| m.id == id)?;
+        let taken = self.servos.iter().any(|s| s.id() == id);
+        (!taken && !self.faults.is_dead(id, self.elapsed_s())).then_some(imu)
+    }
+
+    /// Answers a Read addressed to the gyro board, if `id` is its: the rate registers
+    /// hold the plant's base angular velocity, encoded as the rig file says.
+    fn imu_read(&mut self, id: u8, params: &[u8], out: &mut Vec<(u8, Vec<u8>)>) -> bool {
+        let Some(imu) = self.imu_at(id) else {
+            return false;
+        };
+        let w = self
+            .plant
+            .as_ref()
+            .and_then(|p| p.gyro_rad_s())
+            .unwrap_or(glam::Vec3::ZERO);
+        let mut regs = [0u8; 6];
+        for (k, r) in imu.raw_from_rate(w).iter().enumerate() {
+            regs[2 * k..2 * k + 2].copy_from_slice(&r.to_le_bytes());
+        }
+        let (err, data): (u8, &[u8]) = match read_args(params) {
+            Some((a, n))
+                if a >= imu.gyro_address
+                    && u32::from(a) + u32::from(n) <= u32::from(imu.gyro_address) + 6 =>
+            {
+                let from = usize::from(a - imu.gyro_address);
+                (0, &regs[from..from + usize::from(n)])
+            }
+            Some(_) => (se::ACCESS, &[]),
+            None => (se::DATA_LENGTH, &[]),
+        };
+        let mut frame: heapless::Vec<u8, PACKET_CAP> = heapless::Vec::new();
+        if encode_status(id, err, data, &mut frame).is_ok() {
+            out.push((id, frame.to_vec()));
+        }
+        true
     }
 
     /// The plant behind the servos, if any.
@@ -350,6 +406,15 @@ impl SimDevice {
         let broadcast = p.id == BROADCAST_ID;
         match p.instruction {
             ins::PING => {
+                if let Some(imu) = self.imu_at(p.id) {
+                    let mut frame: heapless::Vec<u8, PACKET_CAP> = heapless::Vec::new();
+                    let mut data = IMU_MODEL_NUMBER.to_le_bytes().to_vec();
+                    data.push(1);
+                    if encode_status(imu.id, 0, &data, &mut frame).is_ok() {
+                        out.push((imu.id, frame.to_vec()));
+                    }
+                    return;
+                }
                 for i in self.targets(p.id) {
                     let mut data = control_table::MODEL_NUMBER.to_le_bytes().to_vec();
                     data.push(control_table::FIRMWARE_VERSION);
@@ -357,7 +422,7 @@ impl SimDevice {
                 }
             }
             ins::READ => {
-                if broadcast {
+                if broadcast || self.imu_read(p.id, params, out) {
                     return;
                 }
                 for i in self.targets(p.id) {

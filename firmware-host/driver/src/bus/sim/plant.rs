@@ -19,6 +19,10 @@ pub trait Plant: Send {
     fn telemetry(&self, out: &mut [f32]);
     /// What happened over the run so far.
     fn summary(&self) -> PhysicsSummary;
+    /// The base link's angular velocity (rad/s, base frame): what a gyro on it reads.
+    fn gyro_rad_s(&self) -> Option<glam::Vec3> {
+        None
+    }
 }
 
 /// The physics-simulated rig's account of a run: whether it fell, how far it tilted,
