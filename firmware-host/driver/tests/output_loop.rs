@@ -456,7 +456,19 @@ fn a_standing_rigs_ankles_get_the_gyros_damping_while_it_dances() {
     assert!(ankles.iter().all(|&a| want[a].abs() > 0.3), "{want:?}");
     let mut checked = 0;
     for gyro in [Some(w), None] {
-        for (t, cmd) in run(gyro) {
+        let writes = run(gyro);
+        // The soft stop fades the damping out: the last command is the rest pose, though
+        // the gyro still reads the same rotation.
+        let (_, last) = writes.last().expect("writes");
+        for i in 0..rest.len() {
+            assert!(
+                (last[i] - rest[i]).abs() < 0.02,
+                "{}: {}",
+                rig.servos[i].name,
+                last[i]
+            );
+        }
+        for (t, cmd) in writes {
             // Dancing (after the 1.5-s soft start), before the stream ends.
             if !(2.0..4.5).contains(&t) {
                 continue;

@@ -552,8 +552,8 @@ impl Engine {
                 Target::Rest => s.rig.rest_deg[i],
                 Target::Raw => s.guard.limits(i).clamp(s.raw[i], s.cmd[i]),
             };
-            // The damping's offset is not a miss: the rig is on the pose it balances about.
-            let cmd_ok = (s.cmd[i] - s.damping_deg[i] - goal).abs() <= ON_POSE_DEG
+            // (A soft move to rest has faded the damping out by its end.)
+            let cmd_ok = (s.cmd[i] - goal).abs() <= ON_POSE_DEG
                 && s.guard.velocity(i).abs() <= ON_POSE_DEG / s.period_s as f32;
             let p = s.last_pos[i];
             // Near the goal, or stopped short of it under load (a P-only position loop
@@ -732,6 +732,10 @@ impl Engine {
                         vel_frac: f,
                         min_s: self.rig.soft_move_min_s,
                     };
+                    // From the pose the rig balances about (the damping fades on its own).
+                    for (c, d) in self.cmd.iter_mut().zip(&self.damping_deg) {
+                        *c -= *d;
+                    }
                     self.transition.begin(goal, &self.cmd, to, pace, now);
                 }
                 Some(self.transition.weight(now))
@@ -741,12 +745,20 @@ impl Engine {
                 None
             }
         };
-        // The ankles' gyro damping, about the pose last commanded, whenever the loop moves
-        // the rig (zero without a reading; a hold keeps every servo where it is). It stays
-        // on through soft moves to rest: dropped at once, its offsets would kick the rig.
+        // The ankles' gyro damping, about the pose last commanded, in full while the rig
+        // dances; a soft move fades it out (to rest) or in (to the dance) with its blend
+        // (its slowed guard would lag the feedback into a push: measured, 2026-12-25), and
+        // a hold drops it (zero without a reading).
+        let scale = match (drive, w) {
+            (Drive::Target(_), None) => 1.0,
+            (Drive::Target(_), Some(w)) => w,
+            (Drive::Rest(_), Some(w)) => 1.0 - w,
+            _ => 0.0,
+        };
         match (self.rig.damping.as_mut(), self.gyro) {
-            (Some(d), Some(g)) if !matches!(drive, Drive::Hold) => {
-                d.offsets_deg(&self.cmd, g, &mut self.damping_deg)
+            (Some(d), Some(g)) if scale > 0.0 => {
+                d.offsets_deg(&self.cmd, g, &mut self.damping_deg);
+                self.damping_deg.iter_mut().for_each(|o| *o *= scale);
             }
             _ => self.damping_deg.fill(0.0),
         }
