@@ -1,6 +1,7 @@
-//! `--bus physics` end to end, humanoid20 on the floor: with balance (the default) the
-//! default show and two other tracks stand for their whole length — never falling,
-//! never touching themselves, the soles sliding less than 2 cm; the same shows with
+//! `--bus physics` end to end, humanoid20 on the floor: with balance and the ankles'
+//! gyro damping (the defaults) the default show and two other tracks stand for their
+//! whole length — never falling, never touching themselves, the soles sliding less than
+//! 2 cm; the same shows with
 //! `--no-balance` fall within seconds (so these tests can fail); runs are deterministic.
 //! A third track is a known failure, ignored with its reason.
 //! Mounted rigs under physics are covered in the driver's `bus_physics` tests.
@@ -61,6 +62,14 @@ fn the_default_show_stands_with_balance_and_falls_without() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let on = replay(&tmp.path().join("on"), &[]);
     assert_stands(&on, "the default show", 30.0);
+    // The rig's gyro was read every tick (the ankles damped), and never failed.
+    let reads = on["gyro_reads"].as_u64().unwrap_or(0);
+    assert!(reads > 1500, "{reads} gyro reads in 30 s at 50 Hz");
+    assert_eq!(on["gyro_errors"], 0);
+    // Open loop it stands too (this show does not rock), and reads no gyro.
+    let open = replay(&tmp.path().join("open"), &["--no-gyro", "--duration", "8"]);
+    assert_eq!(open["physics"]["fell"], false, "{}", open["physics"]);
+    assert_eq!(open["gyro_reads"], 0);
     let off = replay(
         &tmp.path().join("off"),
         &["--no-balance", "--duration", "8"],
@@ -95,9 +104,12 @@ fn two_recorded_grooves_stand_for_60_s_with_balance_and_fall_without() {
 /// that passed this test at its landing falls the same way there, so the machine
 /// differs, most likely the model's floating-point path and with it the sampled dance.
 /// The fall is the balance plan's open-loop gap, seen on GTZAN songs too
-/// (`docs/decisions/2026-12-22-real-mocap-on-the-standing-rig.md`, 2026-12-25).
+/// (`docs/decisions/2026-12-22-real-mocap-on-the-standing-rig.md`, 2026-12-25). The
+/// ankles' gyro damping does not hold it either (it falls at 30.0 s with it): like the
+/// GTZAN falls it leaves, a slow topple or a plan gone infeasible, not a rocking sole
+/// (`docs/decisions/2026-12-25-gyro-ankle-damping.md`).
 #[test]
-#[ignore = "falls at 29.9 s on AMD EPYC: the balance plan's open-loop gap (see the decision record)"]
+#[ignore = "falls at 30.0 s on AMD EPYC, with gyro damping too: the balance plan's gap (see the decision records)"]
 fn loop_safari_stands_for_60_s_with_balance_and_falls_without() {
     groove_stands_with_balance_and_falls_without("loop_safari");
 }

@@ -273,6 +273,8 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "input_overruns": counters.overruns.load(Ordering::Relaxed),
         "frames_late": r.frames_late,
         "bus_errors": r.bus_errors,
+        "gyro_reads": r.gyro_reads,
+        "gyro_errors": r.gyro_errors,
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
         "held_standing": r.held_standing,

@@ -322,6 +322,8 @@ pub fn run(args: Args, verbose: u8) -> anyhow::Result<()> {
         "frames_rejected": r.frames_rejected,
         "watchdog_trips": r.watchdog_trips,
         "bus_errors": r.bus_errors,
+        "gyro_reads": r.gyro_reads,
+        "gyro_errors": r.gyro_errors,
         "faults": r.faults.len(),
         "torque_off": r.torque_off,
         "held_standing": r.held_standing,

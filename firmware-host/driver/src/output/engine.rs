@@ -206,6 +206,7 @@ impl Engine {
             timing: TickTiming::new(period_s),
             estop_latency_s: None,
             physics: None,
+            gyro_reads: 0,
             gyro_errors: 0,
         };
         shared
@@ -789,7 +790,10 @@ impl Engine {
     /// failures are counted, not fatal.
     fn read_gyro(&mut self, now: f64) {
         match self.bus.read_gyro_rad_s() {
-            Ok(g) => self.gyro = g.filter(|g| g.is_finite()),
+            Ok(g) => {
+                self.gyro = g.filter(|g| g.is_finite());
+                self.report.gyro_reads += u64::from(self.gyro.is_some());
+            }
             Err(e) => {
                 if self.report.gyro_errors == 0 {
                     tracing::warn!(t_s = now, error = %e, "gyro read failed: ankle damping off until it answers");

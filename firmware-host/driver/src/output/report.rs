@@ -220,6 +220,8 @@ pub struct RunReport {
     pub estop_latency_s: Option<f64>,
     /// The physics rig's account, when the bus simulates one (`--bus physics`).
     pub physics: Option<PhysicsSummary>,
+    /// Reads of the rig's gyro that answered (0: no gyro, no ankle damping).
+    pub gyro_reads: u64,
     /// Failed reads of the rig's gyro (the ankle damping is off while they fail).
     pub gyro_errors: u64,
 }
