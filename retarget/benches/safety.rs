@@ -68,6 +68,17 @@ fn bench_safety(c: &mut Criterion) {
             black_box(bal.apply(black_box(&mut buf)))
         })
     });
+    // The output loop's per-tick ankle damping (one FK of the commanded pose).
+    let mut damping = retarget::stabilizer::GyroDamping::for_rig(&rig).expect("a gyro");
+    let mut offsets = vec![0.0f32; rig.servos.len()];
+    let w = glam::Vec3::new(0.3, 0.0, -0.2);
+    c.bench_function("gyro_damping_tick_humanoid20_dancing_crouch", |b| {
+        b.iter(|| {
+            t = (t + 1) % poses.len();
+            damping.offsets_deg(black_box(&poses[t]), black_box(w), &mut offsets);
+            black_box(offsets[0])
+        })
+    });
     let mut stage = BodySafety::new(&rig, SafetyConfig::default()).expect("body");
     c.bench_function("body_safety_frame_humanoid20_dancing_crouch", |b| {
         b.iter(|| {
