@@ -149,7 +149,8 @@ impl ImportReport {
             .iter()
             .filter(|c| c.split == split.name())
             .map(|c| c.frames as f64 / 30.0 / 60.0)
-            .sum()
+            // Not `sum()`: an empty f64 sum is −0.0, which prints as "-0.00 min".
+            .fold(0.0, |a, m| a + m)
     }
 }
 
@@ -375,6 +376,18 @@ fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), ImportE
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_empty_split_has_zero_minutes_not_minus_zero() {
+        let r = ImportReport {
+            source: String::new(),
+            licence: String::new(),
+            clips: Vec::new(),
+        };
+        let m = r.minutes(Split::Val);
+        assert!(m == 0.0 && m.is_sign_positive(), "{m}");
+        assert_eq!(format!("{m:.2}"), "0.00");
+    }
 
     #[test]
     fn every_subject_with_two_trials_keeps_one_out_and_the_split_is_deterministic() {
