@@ -70,6 +70,31 @@ fn the_default_show_stands_with_balance_and_falls_without() {
     let open = replay(&tmp.path().join("open"), &["--no-gyro", "--duration", "8"]);
     assert_eq!(open["physics"]["fell"], false, "{}", open["physics"]);
     assert_eq!(open["gyro_reads"], 0);
+}
+
+#[test]
+fn a_gyro_board_that_dies_mid_show_leaves_the_rig_dancing_open_loop() {
+    // The board (id 200) stops answering at 4 s: the run stops asking it after 25 failed
+    // reads and dances on open loop, standing, to its normal end.
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let dir = tmp.path().join("dead");
+    let o = mathdance()
+        .args(["replay", "--fast", "--no-preview", "--duration", "8"])
+        .args(["--bus", "physics+dead=200@4s", "--out-dir"])
+        .arg(&dir)
+        .output()
+        .expect("run mathdance");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dead: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+            .expect("summary JSON");
+    assert_eq!(dead["physics"]["fell"], false, "{}", dead["physics"]);
+    assert_eq!(dead["gyro_errors"], 25, "{dead}");
+    let reads = dead["gyro_reads"].as_u64().unwrap_or(0);
+    assert!(
+        (150..=210).contains(&reads),
+        "{reads} reads before the board died at 4 s"
+    );
     let off = replay(
         &tmp.path().join("off"),
         &["--no-balance", "--duration", "8"],

@@ -44,6 +44,10 @@ const STILL_DEG: f32 = 0.1;
 const STILL_READS: u16 = 10;
 /// A stopped servo this close to its goal counts as on it (beyond: something blocks it).
 const STALLED_MAX_DEG: f32 = 8.0;
+/// Failed gyro reads in a row after which a run stops reading it (half a second at
+/// 50 Hz).
+const GYRO_GIVE_UP_READS: u32 = 25;
+
 /// Commands within this of a pose count as on it (the guard lands exactly).
 const ON_POSE_DEG: f32 = 0.01;
 /// Reads retried at start before giving up.
@@ -96,6 +100,8 @@ pub(crate) struct Engine {
     gyro: Option<glam::Vec3>,
     /// The damping's offsets this tick (degrees per servo; zero off the ankles).
     damping_deg: Vec<f32>,
+    /// Consecutive failed gyro reads.
+    gyro_misses: u32,
     /// Latest finite present position per servo (NaN until known).
     last_pos: Vec<f32>,
     /// Since when a standing rig is held in place after a fault (then the run ends).
@@ -225,6 +231,7 @@ impl Engine {
             raw: vec![0.0; n],
             gyro: None,
             damping_deg: vec![0.0; n],
+            gyro_misses: 0,
             cmd,
             last_pos: pos.clone(),
             still_reads: vec![0; n],
@@ -787,12 +794,15 @@ impl Engine {
 
     /// Reads the gyro for the next tick's damping. A failed read turns the damping off
     /// until a read succeeds (the rig is then balanced open loop, as without a gyro);
-    /// failures are counted, not fatal.
+    /// failures are counted, not fatal. After [`GYRO_GIVE_UP_READS`] failures in a row
+    /// the gyro is not read again this run: a board that went away would otherwise cost
+    /// a timeout every tick.
     fn read_gyro(&mut self, now: f64) {
         match self.bus.read_gyro_rad_s() {
             Ok(g) => {
                 self.gyro = g.filter(|g| g.is_finite());
                 self.report.gyro_reads += u64::from(self.gyro.is_some());
+                self.gyro_misses = 0;
             }
             Err(e) => {
                 if self.report.gyro_errors == 0 {
@@ -800,6 +810,15 @@ impl Engine {
                 }
                 self.report.gyro_errors += 1;
                 self.gyro = None;
+                self.gyro_misses += 1;
+                if self.gyro_misses >= GYRO_GIVE_UP_READS {
+                    tracing::warn!(
+                        t_s = now,
+                        "the gyro failed {GYRO_GIVE_UP_READS} reads in a row: dancing open loop for the rest of the run"
+                    );
+                    self.rig.damping = None;
+                    self.damping_deg.fill(0.0);
+                }
             }
         }
     }
