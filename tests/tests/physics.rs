@@ -155,6 +155,7 @@ fn the_same_physics_run_gives_the_same_telemetry() {
         "self_contacts",
         "torque_saturated",
         "cop_margin_mm",
+        "com_margin_mm",
     ] {
         assert!(header.split(',').any(|c| c == col), "no {col} in {header}");
     }

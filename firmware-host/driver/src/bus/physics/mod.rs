@@ -9,8 +9,8 @@
 //! at every transaction, so a `--fast` run on simulated time is deterministic.
 //!
 //! Beyond positions it reports trunk tilt, base height, foot slip, self-contacts, torque
-//! saturation and the measured centre of pressure's margin inside the soles per
-//! telemetry row, and a [`PhysicsSummary`] (whether and when the
+//! saturation and the margins of the measured centre of pressure and of the body's
+//! centre of mass inside the soles per telemetry row, and a [`PhysicsSummary`] (whether and when the
 //! rig fell: trunk tilt beyond [`PhysicsOptions::fall_tilt_deg`]).
 //!
 //! Use from a library or test: [`PhysicsRig::new`] (the world alone: set goals, step,
@@ -130,18 +130,24 @@ pub struct PhysicsState {
     /// NaN with no sole down): the rig's own ZMP margin, to hold beside the balance
     /// plan's. At the edge (≈ 0) the soles are about to rock.
     pub cop_margin_m: f32,
+    /// Signed distance of the whole body's centre of mass (as the engine has it) inside
+    /// the same hull, seen from above (m; NaN with no sole down): beside the plan's COM
+    /// margin, whether a tip is the body leaning out (this near 0) or only the centre
+    /// of pressure (this well inside).
+    pub com_margin_m: f32,
     /// Whether the rig has fallen (now or earlier).
     pub fallen: bool,
 }
 
 /// Telemetry columns of the physics rig, in [`Plant::telemetry`] order.
-pub const TELEMETRY_COLUMNS: [&str; 6] = [
+pub const TELEMETRY_COLUMNS: [&str; 7] = [
     "trunk_tilt_deg",
     "base_height_m",
     "foot_slip_m",
     "self_contacts",
     "torque_saturated",
     "cop_margin_mm",
+    "com_margin_mm",
 ];
 
 /// One sole's contact bookkeeping.
@@ -502,9 +508,16 @@ impl PhysicsRig {
         } else {
             f32::NAN
         };
+        let com_margin = if hull_len >= 3 {
+            let c = self.engine_com();
+            polygon_margin(&hull[..hull_len], Vec2::new(c.x, c.z))
+        } else {
+            f32::NAN
+        };
         let st = &mut self.state;
         st.t_s = self.t_s;
         st.cop_margin_m = cop_margin;
+        st.com_margin_m = com_margin;
         st.trunk_tilt_deg = tilt;
         st.base_height_m = height;
         st.foot_slip_m = slip_now;
@@ -600,6 +613,7 @@ impl Plant for PhysicsRig {
             s.self_contacts as f32,
             s.saturated_servos as f32,
             s.cop_margin_m * 1e3,
+            s.com_margin_m * 1e3,
         ];
         for (o, x) in out.iter_mut().zip(v) {
             *o = x;
