@@ -49,7 +49,7 @@ pub struct Args {
     #[arg(long)]
     pub duration: Option<f64>,
     /// Simulated time, as fast as the machine allows (needs --input file:PATH and --bus
-    /// sim): the same causal pipeline, for tests and long soak runs.
+    /// sim or physics): the same causal pipeline, for tests and long soak runs.
     #[arg(long)]
     pub fast: bool,
     /// Compute threads of the model (default 1: one thread gives the lowest latency —
