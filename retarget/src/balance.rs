@@ -353,11 +353,7 @@ impl Balance {
             body,
             legs,
             leg_joint_count,
-            axes: rig
-                .servos
-                .iter()
-                .map(|s| s.geometry.axis.normalize_or(Vec3::Z))
-                .collect(),
+            axes: rig.joint_axes(),
             min_deg: rig.servos.iter().map(|s| s.min_deg).collect(),
             max_deg: rig.servos.iter().map(|s| s.max_deg).collect(),
             stiffness,

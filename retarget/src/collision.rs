@@ -175,11 +175,7 @@ impl SelfCollision {
         let rest = rig.rest_pose_deg();
         Ok(SelfCollision {
             kin: RigKinematics::new(rig),
-            axes: rig
-                .servos
-                .iter()
-                .map(|s| s.geometry.axis.normalize_or(Vec3::Z))
-                .collect(),
+            axes: rig.joint_axes(),
             min_deg: rig.servos.iter().map(|s| s.min_deg).collect(),
             max_deg: rig.servos.iter().map(|s| s.max_deg).collect(),
             rot: vec![Mat3::IDENTITY; n_links],

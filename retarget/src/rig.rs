@@ -547,6 +547,15 @@ impl Rig {
         })
     }
 
+    /// Each servo's joint axis as a unit vector in its link's frame (rig order; +Z for a
+    /// degenerate one): what every kinematic stage turns a joint about.
+    pub fn joint_axes(&self) -> Vec<Vec3> {
+        self.servos
+            .iter()
+            .map(|s| s.geometry.axis.normalize_or(Vec3::Z))
+            .collect()
+    }
+
     /// The rest pose (degrees per servo; all zeros unless the file gives one).
     pub fn rest_pose_deg(&self) -> Vec<f32> {
         match self.poses.get("rest") {

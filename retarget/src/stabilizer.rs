@@ -66,11 +66,7 @@ impl GyroDamping {
         Some(GyroDamping {
             gain_s,
             kin: RigKinematics::new(rig),
-            axes: rig
-                .servos
-                .iter()
-                .map(|s| s.geometry.axis.normalize_or(Vec3::Z))
-                .collect(),
+            axes: rig.joint_axes(),
             body,
             ankles,
             rot: vec![Mat3::IDENTITY; n_links],
