@@ -1,8 +1,8 @@
 //! `--bus physics` end to end, humanoid20 on the floor: with balance and the ankles'
 //! gyro damping (the defaults) the default show and two other tracks stand for their
 //! whole length — never falling, never touching themselves, the soles sliding less than
-//! 2 cm; the same shows with
-//! `--no-balance` fall within seconds (so these tests can fail); runs are deterministic.
+//! 2 cm; the same shows with `--no-balance` fall within seconds (so these tests can
+//! fail); runs are deterministic.
 //! A third track is a known failure, ignored with its reason.
 //! Mounted rigs under physics are covered in the driver's `bus_physics` tests.
 
@@ -24,6 +24,11 @@ fn replay(dir: &Path, args: &[&str]) -> Value {
         "replay {args:?} failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
+    summary(dir)
+}
+
+/// The `summary.json` a run wrote into `dir`.
+fn summary(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
         .expect("summary JSON")
 }
@@ -70,6 +75,11 @@ fn the_default_show_stands_with_balance_and_falls_without() {
     let open = replay(&tmp.path().join("open"), &["--no-gyro", "--duration", "8"]);
     assert_eq!(open["physics"]["fell"], false, "{}", open["physics"]);
     assert_eq!(open["gyro_reads"], 0);
+    let off = replay(
+        &tmp.path().join("off"),
+        &["--no-balance", "--duration", "8"],
+    );
+    assert_falls(&off, "the default show");
 }
 
 #[test]
@@ -85,9 +95,7 @@ fn a_gyro_board_that_dies_mid_show_leaves_the_rig_dancing_open_loop() {
         .output()
         .expect("run mathdance");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let dead: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
-            .expect("summary JSON");
+    let dead = summary(&dir);
     assert_eq!(dead["physics"]["fell"], false, "{}", dead["physics"]);
     assert_eq!(dead["gyro_errors"], 25, "{dead}");
     let reads = dead["gyro_reads"].as_u64().unwrap_or(0);
@@ -95,11 +103,6 @@ fn a_gyro_board_that_dies_mid_show_leaves_the_rig_dancing_open_loop() {
         (150..=210).contains(&reads),
         "{reads} reads before the board died at 4 s"
     );
-    let off = replay(
-        &tmp.path().join("off"),
-        &["--no-balance", "--duration", "8"],
-    );
-    assert_falls(&off, "the default show");
 }
 
 /// A recorded groove looped to 60 s stands with balance for its whole length and falls
@@ -187,9 +190,7 @@ fn a_knee_that_dies_mid_show_leaves_the_rig_held_standing_not_toppled() {
     );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("held where it stood"), "{err}");
-    let s: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
-            .expect("summary JSON");
+    let s = summary(&dir);
     assert_eq!(s["held_standing"], true, "{s}");
     assert_eq!(s["torque_off"], false, "{s}");
     assert_eq!(s["physics"]["fell"], false, "{}", s["physics"]);
