@@ -173,8 +173,9 @@ pub fn beat_track(onset: &[f32], fps: f32) -> BeatTrack {
 /// beat exceeds [`super::ACCENT_RATIO`] times that at the beats between, and the full band
 /// favours the same half within [`super::FULL_BAND_ACCENT`], the tracked pulse is a
 /// subdivision (eighth-note hats or strumming between the kicks) and the stronger half is
-/// the beat, at half the tempo (down to [`MIN_BPM`], at most twice). A backbeat does not trigger it: the kick under beats 1
-/// and 3 and the snare on 2 and 4 both reach the bass band.
+/// the beat, at half the tempo (down to [`MIN_BPM`], at most twice). A backbeat does not
+/// trigger it: the kick under beats 1 and 3 and the snare on 2 and 4 both reach the bass
+/// band.
 fn track_levels(onset: &[f32], bass: Option<&[f32]>, fps: f32) -> BeatTrack {
     let bass = bass.filter(|b| b.len() == onset.len());
     let est = estimate_tempo(onset, fps);

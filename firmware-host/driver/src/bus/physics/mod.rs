@@ -10,8 +10,8 @@
 //!
 //! Beyond positions it reports trunk tilt, base height, foot slip, self-contacts, torque
 //! saturation and the margins of the measured centre of pressure and of the body's
-//! centre of mass inside the soles per telemetry row, and a [`PhysicsSummary`] (whether and when the
-//! rig fell: trunk tilt beyond [`PhysicsOptions::fall_tilt_deg`]).
+//! centre of mass inside the soles per telemetry row, and a [`PhysicsSummary`] (whether
+//! and when the rig fell: trunk tilt beyond [`PhysicsOptions::fall_tilt_deg`]).
 //!
 //! Use from a library or test: [`PhysicsRig::new`] (the world alone: set goals, step,
 //! read the state) or [`physics_bus`] (the world behind a [`SimBus`], for the output loop

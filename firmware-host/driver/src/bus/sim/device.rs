@@ -256,10 +256,7 @@ impl SimDevice {
             Some(_) => (se::ACCESS, &[]),
             None => (se::DATA_LENGTH, &[]),
         };
-        let mut frame: heapless::Vec<u8, PACKET_CAP> = heapless::Vec::new();
-        if encode_status(id, err, data, &mut frame).is_ok() {
-            out.push((id, frame.to_vec()));
-        }
+        imu_status(id, err, data, out);
         true
     }
 
@@ -407,12 +404,8 @@ impl SimDevice {
         match p.instruction {
             ins::PING => {
                 if let Some(imu) = self.imu_at(p.id) {
-                    let mut frame: heapless::Vec<u8, PACKET_CAP> = heapless::Vec::new();
-                    let mut data = IMU_MODEL_NUMBER.to_le_bytes().to_vec();
-                    data.push(1);
-                    if encode_status(imu.id, 0, &data, &mut frame).is_ok() {
-                        out.push((imu.id, frame.to_vec()));
-                    }
+                    let [lo, hi] = IMU_MODEL_NUMBER.to_le_bytes();
+                    imu_status(imu.id, 0, &[lo, hi, 1], out);
                     return;
                 }
                 for i in self.targets(p.id) {
@@ -575,6 +568,15 @@ impl SimDevice {
                 }
             }
         }
+    }
+}
+
+/// Queues a status packet from the gyro board (it has no return delay or status level to
+/// honour, unlike a servo's [`SimDevice::status`]).
+fn imu_status(id: u8, error: u8, data: &[u8], out: &mut Vec<(u8, Vec<u8>)>) {
+    let mut frame: heapless::Vec<u8, PACKET_CAP> = heapless::Vec::new();
+    if encode_status(id, error, data, &mut frame).is_ok() {
+        out.push((id, frame.to_vec()));
     }
 }
 
