@@ -94,9 +94,11 @@ fn garbage_value() -> impl Strategy<Value = f32> {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
+    /// The upper limit stays below 179.912°: a 4096-tick controller centred at 2048 has
+    /// no tick for 180°, and the rig file rightly refuses it.
     #[test]
     fn limit_filter_output_respects_all_limits(
-        specs in prop::collection::vec((-180.0f32..0.0, 0.0f32..180.0, 5.0f32..1000.0, 50.0f32..20000.0), 1..5),
+        specs in prop::collection::vec((-180.0f32..0.0, 0.0f32..179.9, 5.0f32..1000.0, 50.0f32..20000.0), 1..5),
         dt_pick in 0usize..3,
         targets in prop::collection::vec(prop::collection::vec(garbage_value(), 5), 1..120),
         start in prop::collection::vec(-200.0f32..200.0, 5),
