@@ -7,6 +7,8 @@
 //! given tasks (feet flat on the floor, where the dance put them), and a balance
 //! compensation moves the waist over the feet. Here, per frame:
 //!
+//! 0. **Leg amplitude.** The legs dance [`BalanceConfig::leg_amplitude`] of the dance's
+//!    leg motion (their departure from the rest pose); the arms and head all of it.
 //! 1. **Frame.** The trunk (base link) is held upright: the rig has no waist joint, so
 //!    the world is the base frame (Y up) and the floor is horizontal in it. The floor's
 //!    height is the lowest sole centre of the commanded pose.
@@ -118,6 +120,15 @@ pub struct BalanceConfig {
     /// than planned in a crouch, its centre of mass ~1 cm behind, and it tipped over
     /// backwards in 10 of 24 real songs under `--bus physics`.
     pub sag_compensation: bool,
+    /// The fraction of the dance's leg motion (each leg joint's departure from the rest
+    /// pose) a standing rig dances, before balance: 1 all of it. A plan that rides its
+    /// ZMP margin for half a second tips the real rig over the sole's edge (the servos
+    /// lag and sag; the plan is a model), and the legs are what carry the COM there. Half
+    /// the legs' motion halves their part of the COM's excursions and accelerations; the
+    /// arms and head keep the whole dance, and its accents with them. Default 0.5: under
+    /// `--bus physics` the lead generator fell on 3 of 19 real songs at 1 and on none at
+    /// 0.5, the servos as often on the beat (`docs/decisions/2026-12-26-half-the-legs.md`).
+    pub leg_amplitude: f32,
 }
 
 impl Default for BalanceConfig {
@@ -130,6 +141,7 @@ impl Default for BalanceConfig {
             max_tilt_deg: 2.0,
             zmp_give_up_m: 0.03,
             sag_compensation: true,
+            leg_amplitude: 0.5,
         }
     }
 }
@@ -279,6 +291,9 @@ pub struct Balance {
     stance: Option<Stance>,
     /// The stance of the rest pose: the rig stands so when the show starts and ends.
     rest_stance: Option<Stance>,
+    /// The rest pose (servo order, inside the limits): what the legs' motion is taken
+    /// relative to ([`BalanceConfig::leg_amplitude`]).
+    rest: Vec<f32>,
     // Buffers.
     rot: Vec<Mat3>,
     pos: Vec<Vec3>,
@@ -363,12 +378,13 @@ impl Balance {
             shift: Vec2::ZERO,
             stance: None,
             rest_stance: None,
+            rest: rig.rest_pose_in_limits_deg(),
             rot: vec![Mat3::IDENTITY; n_links],
             pos: vec![Vec3::ZERO; n_links],
             input: vec![0.0; n],
         };
         if me.legs.len() == 2 {
-            let rest = rig.rest_pose_in_limits_deg();
+            let rest = me.rest.clone();
             me.fk(&rest);
             let (a, b) = (me.legs[0].sole.link, me.legs[1].sole.link);
             me.rest_stance = Some(Stance::of(
@@ -405,6 +421,14 @@ impl Balance {
             return BalanceReport::default();
         }
         let n = self.input.len();
+        let keep = self.cfg.leg_amplitude.clamp(0.0, 1.0);
+        if keep < 1.0 {
+            for leg in &self.legs {
+                for &j in &leg.joints {
+                    angles_deg[j] = self.rest[j] + keep * (angles_deg[j] - self.rest[j]);
+                }
+            }
+        }
         self.input.copy_from_slice(&angles_deg[..n]);
         self.fk(angles_deg);
         // Floor and support.

@@ -123,7 +123,8 @@ fn corrections_respect_the_joint_limits_and_reach_the_clearance() {
 
 /// Runs a fresh balance stage standing (the `stand` pose) for a second, then `frames`
 /// copies of `pose`, the dance moving there over one second; the last report. The plan
-/// alone: without the legs' pre-load against servo sag (its own test below).
+/// alone: without the legs' pre-load against servo sag and at the dance's full leg
+/// amplitude (each has its own test below).
 fn hold(rig: &Rig, pose: &[f32], frames: usize) -> (Vec<f32>, retarget::balance::BalanceReport) {
     hold_with(rig, pose, frames, false)
 }
@@ -136,6 +137,7 @@ fn hold_with(
 ) -> (Vec<f32>, retarget::balance::BalanceReport) {
     let cfg = BalanceConfig {
         sag_compensation,
+        leg_amplitude: 1.0,
         ..BalanceConfig::default()
     };
     let mut b = Balance::new(rig, cfg).unwrap();
@@ -195,7 +197,11 @@ fn a_lean_with_the_com_outside_is_brought_inside_with_the_margin() {
         pose[servo(&rig, &format!("{side}_knee"))] = 0.0;
         pose[servo(&rig, &format!("{side}_ankle_pitch"))] = 8.0;
     }
-    let mut b = Balance::new(&rig, BalanceConfig::default()).unwrap();
+    let cfg = BalanceConfig {
+        leg_amplitude: 1.0,
+        ..BalanceConfig::default()
+    };
+    let mut b = Balance::new(&rig, cfg).unwrap();
     let mut out = pose.clone();
     let first = b.apply(&mut out);
     assert!(
@@ -401,4 +407,60 @@ fn the_support_legs_are_preloaded_against_sag_and_nothing_else_is() {
         plan[knee]
     );
     assert!(in_limits(&rig, &cmd));
+}
+
+#[test]
+fn a_standing_rig_dances_half_its_legs_motion_and_all_of_its_arms() {
+    // Balance of a pose at the default leg amplitude is balance of the pose with its legs
+    // half-way to rest (all zeros: straight legs, as the retargeted dance's legs are
+    // measured) at full amplitude; the arms and head keep the dance's angles.
+    let rig = humanoid();
+    let rest = rig.rest_pose_in_limits_deg();
+    let cfg = BalanceConfig::default();
+    assert_eq!(cfg.leg_amplitude, 0.5);
+    let full = BalanceConfig {
+        leg_amplitude: 1.0,
+        ..cfg
+    };
+    let (mut half_b, mut full_b) = (
+        Balance::new(&rig, cfg).unwrap(),
+        Balance::new(&rig, full).unwrap(),
+    );
+    let legs: Vec<usize> = half_b.leg_servos().collect();
+    assert_eq!(legs.len(), 12);
+    let mut moved_legs = 0.0f32;
+    for k in 0..90 {
+        // A slow crouch-and-sway with the arms swinging.
+        let w = (k as f32 / 30.0).min(1.0);
+        let mut pose = stand(&rig);
+        for side in ["left", "right"] {
+            pose[servo(&rig, &format!("{side}_hip_pitch"))] += 20.0 * w;
+            pose[servo(&rig, &format!("{side}_knee"))] += 40.0 * w;
+            pose[servo(&rig, &format!("{side}_ankle_pitch"))] += 20.0 * w;
+            pose[servo(&rig, &format!("{side}_hip_roll"))] += 4.0 * w * (k as f32 / 9.0).sin();
+            pose[servo(&rig, &format!("{side}_shoulder_pitch"))] =
+                60.0 * w * (k as f32 / 7.0).sin();
+        }
+        let mut halved = pose.clone();
+        for &j in &legs {
+            halved[j] = rest[j] + 0.5 * (pose[j] - rest[j]);
+        }
+        let (mut a, mut b) = (pose.clone(), halved.clone());
+        let ra = half_b.apply(&mut a);
+        let rb = full_b.apply(&mut b);
+        assert_eq!(ra, rb, "frame {k}");
+        assert!(!ra.safe_stand && ra.margin_m >= 0.01, "frame {k}: {ra:?}");
+        for (j, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert!(
+                (x - y).abs() < 1e-4,
+                "frame {k}, servo {j}: {x} against {y}"
+            );
+        }
+        for j in (0..rig.servos.len()).filter(|j| !legs.contains(j)) {
+            assert_eq!(a[j], pose[j], "servo {j} is not a leg's");
+        }
+        moved_legs = moved_legs.max((a[legs[3]] - pose[legs[3]]).abs());
+    }
+    // The legs really were halved (the knee's crouch is 40° in the dance).
+    assert!(moved_legs > 15.0, "{moved_legs}");
 }
