@@ -64,6 +64,26 @@ impl DanceIn {
     }
 }
 
+/// How long the dance-out takes (s): as long as the dance-in (2 s made no difference to
+/// the one song whose rig still tipped over at the end, rocking before the dance ended).
+pub const DANCE_OUT_S: f32 = 1.0;
+
+/// The weights of the dance-out, the mirror of the dance-in: how a standing rig's show
+/// gets from its last pose back to rest when the dance ends, [`DANCE_OUT_S`] of frames at
+/// `fps` whose weight (of the last pose against rest) falls from 1 to 0 with zero
+/// velocity and acceleration at both ends. Fed through the limits and balance like the
+/// dance, so the rig walks home on a balanced path; the output loop's soft stop, a
+/// straight line in joint space under its guard and outside balance, then has nothing
+/// left to do. Ends with 0 (empty for a non-finite or non-positive rate).
+pub fn dance_out_weights(fps: f32) -> impl Iterator<Item = f32> {
+    let frames = if fps.is_finite() && fps > 0.0 {
+        (DANCE_OUT_S * fps).round() as u64
+    } else {
+        0
+    };
+    (1..=frames).map(move |k| 1.0 - smootherstep(k as f32 / frames as f32))
+}
+
 /// `6x⁵ − 15x⁴ + 10x³` on `[0, 1]`: rises from 0 to 1 with zero slope and curvature at both ends.
 fn smootherstep(x: f32) -> f32 {
     let x = x.clamp(0.0, 1.0);
@@ -73,6 +93,19 @@ fn smootherstep(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_dance_out_falls_from_one_to_zero_over_a_second_smoothly() {
+        let w: Vec<f32> = dance_out_weights(30.0).collect();
+        assert_eq!(w.len(), 30);
+        assert_eq!(*w.last().unwrap(), 0.0);
+        assert!(w[0] > 0.99 && w.windows(2).all(|p| p[1] < p[0]), "{w:?}");
+        // Gentle at both ends: the first and last steps are the smallest.
+        let steps: Vec<f32> = w.windows(2).map(|p| p[0] - p[1]).collect();
+        let mid = steps[steps.len() / 2];
+        assert!(1.0 - w[0] < 0.1 * mid && w[28] < 0.1 * mid, "{w:?}");
+        assert_eq!(dance_out_weights(f32::NAN).count(), 0);
+    }
 
     #[test]
     fn the_weight_rises_from_zero_to_one_over_a_second_and_stays() {

@@ -128,7 +128,8 @@ fn replay_fast_of_the_bundled_dance_is_safe_and_writes_its_outputs() {
     let s = summary(dir.path());
     assert_eq!(s["torque_off"], true);
     assert_eq!(s["end"], "Finished");
-    assert_eq!(s["frames_sent"], 360);
+    // 12 s of dance, then the standing rig's 1-s dance-out.
+    assert_eq!(s["frames_sent"], 360 + 30);
     // Preview: 10 fps, one frame per 3 motion frames.
     let gif = std::fs::read(dir.path().join("preview.gif")).expect("preview.gif");
     assert_eq!(mathdance_e2e::gif_frame_count(&gif), 120);

@@ -45,6 +45,10 @@ pub struct Feeder {
     pose: Pose,
     rest: Vec<f32>,
     energy: f32,
+    /// The dance-out's weight (1 until the dance has ended).
+    fade: f32,
+    /// The last SMPL frame pushed: what the dance-out takes home.
+    last_frame: Vec<f32>,
     raw: Vec<f32>,
     out: Vec<f32>,
     index: u64,
@@ -83,6 +87,8 @@ impl Feeder {
             pose: Pose::rest(),
             rest: rig.rest_pose_deg(),
             energy: 1.0,
+            fade: 1.0,
+            last_frame: Pose::rest().to_frame().to_vec(),
             raw: vec![0.0; n],
             out: vec![0.0; n],
             index: 0,
@@ -109,10 +115,39 @@ impl Feeder {
 
     /// Retargets, limits and makes safe one SMPL frame (147 floats) and stamps it.
     pub fn push(&mut self, frame: &[f32]) -> TimedTargets {
+        let n = self.last_frame.len().min(frame.len());
+        self.last_frame[..n].copy_from_slice(&frame[..n]);
+        self.push_weighted(frame)
+    }
+
+    /// Whether a dance-out ends this rig's shows: a standing rig (balance on) walks home
+    /// through balance; a mounted one is left to the output loop's soft stop.
+    pub fn needs_dance_out(&self) -> bool {
+        !self.safety.leg_servos().is_empty()
+    }
+
+    /// The dance-out after the last frame pushed (see
+    /// [`retarget::dance_in::dance_out_weights`]): its frames, the last pose blended to
+    /// rest, each made safe and stamped as [`Feeder::push`] does, with what the
+    /// body-safety stage did to it.
+    pub fn dance_out(&mut self) -> Vec<(TimedTargets, FrameSafety)> {
+        let last = self.last_frame.clone();
+        let out = retarget::dance_in::dance_out_weights(self.fps as f32)
+            .map(|w| {
+                self.fade = w;
+                (self.push_weighted(&last), self.last_safety)
+            })
+            .collect();
+        self.fade = 1.0;
+        out
+    }
+
+    fn push_weighted(&mut self, frame: &[f32]) -> TimedTargets {
         self.pose.set_from_frame(frame);
         self.retargeter.frame_deg(&self.pose, &mut self.raw);
-        // The operator's energy and the dance-in, as one blend toward the rest pose.
-        let w = self.energy * self.dance_in.next_weight();
+        // The operator's energy, the dance-in and the dance-out, as one blend toward the
+        // rest pose.
+        let w = self.energy * self.dance_in.next_weight() * self.fade;
         if w < 1.0 {
             for (r, rest) in self.raw.iter_mut().zip(&self.rest) {
                 *r = rest + w * (*r - rest);
@@ -188,6 +223,61 @@ mod tests {
         assert!(b.deg[..8].iter().all(|d| d.abs() < 1e-4), "{:?}", b.deg);
         assert!(b.deg[8..].iter().all(|d| d.abs() < 1.0), "{:?}", b.deg);
         assert!(b.deg[8..].iter().any(|d| d.abs() > 0.01), "{:?}", b.deg);
+    }
+
+    #[test]
+    fn a_standing_rig_walks_home_after_the_dance_and_a_puppet_does_not() {
+        let rig = rig();
+        let mut f = Feeder::new(&rig, 30.0, 0.0).unwrap();
+        assert!(f.needs_dance_out());
+        // A deep bow of the SMPL spine and knees, held for two seconds.
+        let mut pose = Pose::rest();
+        for (joint, deg) in [
+            (1usize, -40.0f32),
+            (2, -40.0),
+            (4, 60.0),
+            (5, 60.0),
+            (3, 20.0),
+        ] {
+            pose.local[joint] = glam::Mat3::from_rotation_x(deg.to_radians());
+        }
+        let frame = pose.to_frame();
+        let mut last = None;
+        for _ in 0..60 {
+            last = Some(f.push(&frame));
+        }
+        let last = last.unwrap();
+        let out = f.dance_out();
+        assert_eq!(out.len(), 30);
+        // Stamped on, frame by frame, after the dance.
+        for (k, (t, s)) in out.iter().enumerate() {
+            assert!((t.t_s - last.t_s - (k + 1) as f64 / 30.0).abs() < 1e-9);
+            assert!(!s.safe_stand && s.balance.active, "{s:?}");
+        }
+        // It starts where the dance was and ends at rest (the legs carry their pre-load,
+        // the limit filter its one frame of lag).
+        let dist = |a: &[f32], b: &[f32]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f32::max)
+        };
+        let rest = rig.rest_pose_deg();
+        assert!(
+            dist(&last.deg, &rest) > 10.0,
+            "the test pose must be far from rest"
+        );
+        assert!(dist(&out[0].0.deg, &last.deg) < 2.0);
+        assert!(dist(&out[29].0.deg, &rest) < 2.0, "{:?}", out[29].0.deg);
+        // The dance resumes at full weight if pushed again (the fade is not kept).
+        let again = f.push(&frame);
+        assert!(dist(&again.deg, &out[29].0.deg) > 0.0);
+        let puppet = Rig::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../configs/rigs/puppet.toml"),
+        )
+        .unwrap();
+        assert!(!Feeder::new(&puppet, 30.0, 0.0).unwrap().needs_dance_out());
     }
 
     #[test]

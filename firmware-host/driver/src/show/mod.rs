@@ -270,6 +270,25 @@ pub fn run(
     // Every way out ends in the output loop's soft stop: ease to rest, torque off.
     let report = match end {
         ShowEnd::Finished => {
+            // A standing rig walks home through balance before the soft stop.
+            if feeder.needs_dance_out() {
+                for (mut t, safety) in feeder.dance_out() {
+                    safety_frames.push(safety);
+                    loop {
+                        match sender.try_send(t) {
+                            Ok(()) => {
+                                frames_sent += 1;
+                                break;
+                            }
+                            Err(SendError::Full(back)) if !stopped() => {
+                                t = back;
+                                std::thread::sleep(backoff);
+                            }
+                            Err(_) => break,
+                        }
+                    }
+                }
+            }
             sender.finish();
             while !handle.is_done() {
                 if last_progress.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
