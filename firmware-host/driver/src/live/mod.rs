@@ -743,6 +743,8 @@ mod tests {
         // input latency the deadline after read k is the one without it after read
         // k + 4 (40 ms of audio later). (Which non-due frames are ready differs between
         // the runs: the warp anchors a frame on the beats known when it is sampled.)
+        // Some reads must sit exactly on a bound the shifted deadline sets, where the
+        // unshifted one would give another count.
         let lead = LiveConfig::for_latency(0.03).lead_s;
         let due = |t: f64| ((t + lead) * f64::from(retarget::FPS)).floor() as usize + 1;
         let reads = 800;
@@ -760,13 +762,16 @@ mod tests {
             let ahead = nets::tokenizer::FRAMES_PER_TOKEN;
             assert!(with[k] <= due(t + 0.040) + ahead, "read {k}");
             assert!(without[k] <= due(t) + ahead, "read {k}");
-            if with[k] == due(t + 0.040) && due(t + 0.040) > due(t) {
+            // Pinned at either bound by the shifted deadline (a generator with a music
+            // lead has its motion ready early: its frames sit at the upper one).
+            let pinned = with[k] == due(t + 0.040) || with[k] == due(t + 0.040) + ahead;
+            if pinned && due(t + 0.040) > due(t) {
                 exact += 1;
             }
         }
         assert!(
             exact > 0,
-            "reads where exactly the shifted deadline's frames were out: {exact}"
+            "reads where the shifted deadline pinned the frames out: {exact}"
         );
     }
 
