@@ -57,8 +57,11 @@ fn the_default_show_stands_on_flat_soles_with_a_centimetre_of_margin() {
     assert!(s.margin_min_m >= 0.01, "margin min {} m", s.margin_min_m);
     assert_eq!(s.margin_short_frames, 0);
     assert!(s.collision_min_distance_m >= retarget::collision::CLEARANCE_M);
-    // Balance moved the legs, and only a little; the arms and head are the dance's
-    // (self-collision aside).
+    // Balance moved the legs, and only a little beyond halving their motion
+    // (`BalanceConfig::leg_amplitude`); the arms and head are the dance's (self-collision
+    // aside).
+    let amplitude = retarget::balance::BalanceConfig::default().leg_amplitude;
+    let rest = rig.rest_pose_in_limits_deg();
     let legs: Vec<usize> = (0..n)
         .filter(|&i| {
             let name = &rig.servos[i].name;
@@ -69,7 +72,8 @@ fn the_default_show_stands_on_flat_soles_with_a_centimetre_of_margin() {
     for t in 0..motion.num_frames() {
         let (a, b) = (on.frame(t), off.frame(t));
         for &i in &legs {
-            leg_sum += f64::from((a[i] - b[i]).abs());
+            let halved = rest[i] + amplitude * (b[i] - rest[i]);
+            leg_sum += f64::from((a[i] - halved).abs());
         }
         for i in (0..n).filter(|i| !legs.contains(i)) {
             assert_eq!(a[i], b[i], "frame {t}: {} moved", rig.servos[i].name);
