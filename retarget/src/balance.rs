@@ -126,8 +126,9 @@ pub struct BalanceConfig {
     /// lag and sag; the plan is a model), and the legs are what carry the COM there. Half
     /// the legs' motion halves their part of the COM's excursions and accelerations; the
     /// arms and head keep the whole dance, and its accents with them. Default 0.5: under
-    /// `--bus physics` the lead generator fell on 3 of 19 real songs at 1 and on none at
-    /// 0.5, the servos as often on the beat (`docs/decisions/2026-12-26-half-the-legs.md`).
+    /// `--bus physics` the lead candidate fell on 3 of 19 real songs at 1 and on 1 at 0.5
+    /// (after the music), the servos as often on the beat
+    /// (`docs/decisions/2026-12-25-half-the-legs.md`).
     pub leg_amplitude: f32,
 }
 

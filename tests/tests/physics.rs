@@ -127,17 +127,11 @@ fn two_recorded_grooves_stand_for_60_s_with_balance_and_fall_without() {
     }
 }
 
-/// Known failure, kept visible (`cargo test -- --ignored` runs it): on the AMD EPYC box
-/// of 2026-12-25 the shipped dance to this loop falls at 29.9 s under physics. The code
-/// that passed this test at its landing falls the same way there, so the machine
-/// differs, most likely the model's floating-point path and with it the sampled dance.
-/// The fall is the balance plan's open-loop gap, seen on GTZAN songs too
-/// (`docs/decisions/2026-12-22-real-mocap-on-the-standing-rig.md`, 2026-12-25). The
-/// ankles' gyro damping does not hold it either (it falls at 30.0 s with it): like the
-/// GTZAN falls it leaves, a slow topple or a plan gone infeasible, not a rocking sole
-/// (`docs/decisions/2026-12-25-gyro-ankle-damping.md`).
+/// Its own test: on the AMD EPYC box of 2026-12-25 the shipped dance to this loop fell at
+/// 30.0 s under physics, with the ankles' gyro damping too (a slow topple); it stands
+/// since the legs dance half of the dance's leg motion
+/// (`docs/decisions/2026-12-25-half-the-legs.md`).
 #[test]
-#[ignore = "falls at 30.0 s on AMD EPYC, with gyro damping too: the balance plan's gap (see the decision records)"]
 fn loop_safari_stands_for_60_s_with_balance_and_falls_without() {
     groove_stands_with_balance_and_falls_without("loop_safari");
 }
