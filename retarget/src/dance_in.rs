@@ -29,12 +29,10 @@ pub struct DanceIn {
 impl DanceIn {
     /// A dance-in at `fps` frames per second (a non-finite or non-positive rate: none).
     pub fn new(fps: f32) -> Self {
-        let frames = if fps.is_finite() && fps > 0.0 {
-            (DANCE_IN_S * fps).round() as u64
-        } else {
-            0
-        };
-        Self { frames, index: 0 }
+        Self {
+            frames: frames_in(DANCE_IN_S, fps),
+            index: 0,
+        }
     }
 
     /// Starts the dance-in again (the next frame is the first).
@@ -76,12 +74,17 @@ pub const DANCE_OUT_S: f32 = 1.0;
 /// straight line in joint space under its guard and outside balance, then has nothing
 /// left to do. Ends with 0 (empty for a non-finite or non-positive rate).
 pub fn dance_out_weights(fps: f32) -> impl Iterator<Item = f32> {
-    let frames = if fps.is_finite() && fps > 0.0 {
-        (DANCE_OUT_S * fps).round() as u64
+    let frames = frames_in(DANCE_OUT_S, fps);
+    (1..=frames).map(move |k| 1.0 - smootherstep(k as f32 / frames as f32))
+}
+
+/// Frames in `seconds` at `fps` (none for a non-finite or non-positive rate).
+fn frames_in(seconds: f32, fps: f32) -> u64 {
+    if fps.is_finite() && fps > 0.0 {
+        (seconds * fps).round() as u64
     } else {
         0
-    };
-    (1..=frames).map(move |k| 1.0 - smootherstep(k as f32 / frames as f32))
+    }
 }
 
 /// `6x⁵ − 15x⁴ + 10x³` on `[0, 1]`: rises from 0 to 1 with zero slope and curvature at both ends.

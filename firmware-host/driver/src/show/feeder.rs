@@ -45,10 +45,6 @@ pub struct Feeder {
     pose: Pose,
     rest: Vec<f32>,
     energy: f32,
-    /// The dance-out's weight (1 until the dance has ended).
-    fade: f32,
-    /// The last SMPL frame pushed: what the dance-out takes home.
-    last_frame: Vec<f32>,
     raw: Vec<f32>,
     out: Vec<f32>,
     index: u64,
@@ -87,8 +83,6 @@ impl Feeder {
             pose: Pose::rest(),
             rest: rig.rest_pose_deg(),
             energy: 1.0,
-            fade: 1.0,
-            last_frame: Pose::rest().to_frame().to_vec(),
             raw: vec![0.0; n],
             out: vec![0.0; n],
             index: 0,
@@ -115,15 +109,14 @@ impl Feeder {
 
     /// Retargets, limits and makes safe one SMPL frame (147 floats) and stamps it.
     pub fn push(&mut self, frame: &[f32]) -> TimedTargets {
-        let n = self.last_frame.len().min(frame.len());
-        self.last_frame[..n].copy_from_slice(&frame[..n]);
-        self.push_weighted(frame)
+        self.pose.set_from_frame(frame);
+        self.push_pose(1.0)
     }
 
     /// Whether a dance-out ends this rig's shows: a standing rig (balance on) walks home
     /// through balance; a mounted one is left to the output loop's soft stop.
     pub fn needs_dance_out(&self) -> bool {
-        !self.safety.leg_servos().is_empty()
+        self.safety.balances()
     }
 
     /// The dance-out after the last frame pushed (see
@@ -131,23 +124,16 @@ impl Feeder {
     /// rest, each made safe and stamped as [`Feeder::push`] does, with what the
     /// body-safety stage did to it.
     pub fn dance_out(&mut self) -> Vec<(TimedTargets, FrameSafety)> {
-        let last = self.last_frame.clone();
-        let out = retarget::dance_in::dance_out_weights(self.fps as f32)
-            .map(|w| {
-                self.fade = w;
-                (self.push_weighted(&last), self.last_safety)
-            })
-            .collect();
-        self.fade = 1.0;
-        out
+        retarget::dance_in::dance_out_weights(self.fps as f32)
+            .map(|w| (self.push_pose(w), self.last_safety))
+            .collect()
     }
 
-    fn push_weighted(&mut self, frame: &[f32]) -> TimedTargets {
-        self.pose.set_from_frame(frame);
+    /// Retargets the pose last decoded, blends it toward rest by `fade` (and the
+    /// operator's energy and the dance-in), limits, makes safe and stamps it.
+    fn push_pose(&mut self, fade: f32) -> TimedTargets {
         self.retargeter.frame_deg(&self.pose, &mut self.raw);
-        // The operator's energy, the dance-in and the dance-out, as one blend toward the
-        // rest pose.
-        let w = self.energy * self.dance_in.next_weight() * self.fade;
+        let w = self.energy * self.dance_in.next_weight() * fade;
         if w < 1.0 {
             for (r, rest) in self.raw.iter_mut().zip(&self.rest) {
                 *r = rest + w * (*r - rest);
