@@ -8,7 +8,12 @@ human beats ANN_DIR/<stem>.beats, and on the grid shifted by half of each inter-
 interval. A file passes when BAS >= 0.30 and >= 0.10 above the shifted grid. A port of
 mathdance's evaluation::metrics::bas (Bailando's BAS: mean channel speed, Gaussian
 sigma 5 frames truncated at 4 sigma with reflected edges, strict local minima, kernel
-sigma 3 frames). --offsets also scores every file on the human grid moved by -300..+300
+sigma 3 frames). At and above HALF_TIME_BPM (the beat lock's half-time threshold,
+`half_time_frames` 13 at 30 fps) a file also passes when the dance lands on every other
+beat and not on the rest (issue 19: "dancing half time is fine if the motion lands on
+the beats it takes"): BAS on the better half of the annotated beats (even or odd) >= 0.30
+and >= 0.10 above both the beats it skips and that half shifted by half a beat. Both
+verdicts are printed (`full` / `half`); `pass` is either. --offsets also scores every file on the human grid moved by -300..+300
 ms and prints the mean BAS per offset and the median of each file's best: where the
 servos' accents sit against the beats (a systematic offset is a latency the show path
 mis-compensates). Pure Python."""
@@ -65,6 +70,25 @@ def bas(frames, beats_s, fps=30.0):
         tot += math.exp(-d2 / 18.0)
     return tot / len(music)
 
+HALF_TIME_BPM = 30.0 * 60.0 / 13.0
+
+def passes(on, off):
+    return on >= 0.30 and on - off >= 0.10
+
+def half_time(frames, beats):
+    """(on, off) for the half of `beats` the dance takes: the better of the even and odd
+    beats, against the larger of the skipped half and the taken half moved half a beat."""
+    halves = [beats[0::2], beats[1::2]]
+    scores = [bas(frames, h) for h in halves]
+    if any(s is None for s in scores):
+        return None
+    k = 0 if scores[0] >= scores[1] else 1
+    taken, skipped = halves[k], halves[1 - k]
+    mids = [a + 0.5 * (b - a) for a, b in zip(beats, beats[1:])]
+    shifted = mids[k::2]
+    off = max(scores[1 - k], bas(frames, shifted) or 0.0)
+    return scores[k], off
+
 OFFSETS_S = [k * 0.025 for k in range(-12, 13)]
 
 def main(ann_dir, runs_dir, offsets=False):
@@ -83,21 +107,27 @@ def main(ann_dir, runs_dir, offsets=False):
         if on is None or off is None:
             continue
         bpm = 60.0 / statistics.median([b - a for a, b in zip(beats, beats[1:])])
-        ok = on >= 0.30 and on - off >= 0.10
-        rows.append({'file': stem, 'bpm': bpm, 'on': on, 'off': off, 'pass': ok})
+        full = passes(on, off)
+        half = half_time(frames, beats) if bpm >= HALF_TIME_BPM else None
+        half_ok = half is not None and passes(*half)
+        ok = full or half_ok
+        rows.append({'file': stem, 'bpm': bpm, 'on': on, 'off': off, 'full': full,
+                     'half_on': half and half[0], 'half_off': half and half[1],
+                     'half': half_ok, 'pass': ok})
         if offsets:
             vals = [bas(frames, [b + o for b in beats]) for o in OFFSETS_S]
             for o, v in zip(OFFSETS_S, vals):
                 scan[o].append(v)
             best.append(OFFSETS_S[max(range(len(vals)), key=lambda i: vals[i])])
-        print(f"{stem:24s} {bpm:6.1f} BPM  on {on:.3f}  shifted {off:.3f}  {'pass' if ok else 'FAIL'}")
+        h = f"  half {half[0]:.3f} / {half[1]:.3f} {'pass' if half_ok else 'fail'}" if half else ''
+        print(f"{stem:24s} {bpm:6.1f} BPM  on {on:.3f}  shifted {off:.3f}  full {'pass' if full else 'fail'}{h}  {'pass' if ok else 'FAIL'}")
     bands = [('60-90', 0, 90), ('90-120', 90, 120), ('120-150', 120, 150), ('150+', 150, 1e9)]
     synco = lambda r: r['file'].startswith(('hiphop', 'reggae'))
     def count(sel):
         s = [r for r in rows if sel(r)]
         return f"{sum(r['pass'] for r in s)}/{len(s)}"
     print()
-    print(f"pass {count(lambda r: True)}; median on {statistics.median(r['on'] for r in rows):.3f} / shifted {statistics.median(r['off'] for r in rows):.3f}")
+    print(f"pass {count(lambda r: True)} (every beat: {sum(r['full'] for r in rows)}, half time adds {sum(r['pass'] and not r['full'] for r in rows)}); median on {statistics.median(r['on'] for r in rows):.3f} / shifted {statistics.median(r['off'] for r in rows):.3f}")
     print('  ' + '  '.join(f"{n}: {count(lambda r, a=a, b=b: a <= r['bpm'] < b)}" for n, a, b in bands) + f"  syncopated: {count(synco)}")
     if offsets and best:
         print('grid offset (ms, + = grid later)  mean BAS')
