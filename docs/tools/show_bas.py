@@ -75,16 +75,16 @@ HALF_TIME_BPM = 30.0 * 60.0 / 13.0
 def passes(on, off):
     return on >= 0.30 and on - off >= 0.10
 
-def half_time(frames, beats):
+def half_time(frames, beats, mids):
     """(on, off) for the half of `beats` the dance takes: the better of the even and odd
-    beats, against the larger of the skipped half and the taken half moved half a beat."""
+    beats, against the larger of the skipped half and the taken half moved half a beat
+    (`mids`: the midpoints between consecutive beats)."""
     halves = [beats[0::2], beats[1::2]]
     scores = [bas(frames, h) for h in halves]
     if any(s is None for s in scores):
         return None
     k = 0 if scores[0] >= scores[1] else 1
     taken, skipped = halves[k], halves[1 - k]
-    mids = [a + 0.5 * (b - a) for a, b in zip(beats, beats[1:])]
     shifted = mids[k::2]
     off = max(scores[1 - k], bas(frames, shifted) or 0.0)
     return scores[k], off
@@ -108,7 +108,7 @@ def main(ann_dir, runs_dir, offsets=False):
             continue
         bpm = 60.0 / statistics.median([b - a for a, b in zip(beats, beats[1:])])
         full = passes(on, off)
-        half = half_time(frames, beats) if bpm >= HALF_TIME_BPM else None
+        half = half_time(frames, beats, shifted) if bpm >= HALF_TIME_BPM else None
         half_ok = half is not None and passes(*half)
         ok = full or half_ok
         rows.append({'file': stem, 'bpm': bpm, 'on': on, 'off': off, 'full': full,
