@@ -13,8 +13,8 @@ sigma 3 frames). At and above HALF_TIME_BPM (the beat lock's half-time threshold
 beat and not on the rest (issue 19: "dancing half time is fine if the motion lands on
 the beats it takes"): BAS on the better half of the annotated beats (even or odd) >= 0.30
 and >= 0.10 above both the beats it skips and that half shifted by half a beat. Both
-verdicts are printed (`full` / `half`); `pass` is either. --offsets also scores every file on the human grid moved by -300..+300
-ms and prints the mean BAS per offset and the median of each file's best: where the
+verdicts are printed (`full` / `half`); `pass` is either. --offsets also scores every
+file on the human grid moved by -300..+300 ms and prints the mean BAS per offset and the median of each file's best: where the
 servos' accents sit against the beats (a systematic offset is a latency the show path
 mis-compensates). Pure Python."""
 import glob, json, math, os, statistics, sys
@@ -84,7 +84,6 @@ def half_time(frames, beats, mids):
     if any(s is None for s in scores):
         return None
     k = 0 if scores[0] >= scores[1] else 1
-    taken, skipped = halves[k], halves[1 - k]
     shifted = mids[k::2]
     off = max(scores[1 - k], bas(frames, shifted) or 0.0)
     return scores[k], off
