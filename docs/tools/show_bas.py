@@ -14,9 +14,9 @@ beat and not on the rest (issue 19: "dancing half time is fine if the motion lan
 the beats it takes"): BAS on the better half of the annotated beats (even or odd) >= 0.30
 and >= 0.10 above both the beats it skips and that half shifted by half a beat. Both
 verdicts are printed (`full` / `half`); `pass` is either. --offsets also scores every
-file on the human grid moved by -300..+300 ms and prints the mean BAS per offset and the median of each file's best: where the
-servos' accents sit against the beats (a systematic offset is a latency the show path
-mis-compensates). Pure Python."""
+file on the human grid moved by -300..+300 ms and prints the mean BAS per offset and
+the median of each file's best: where the servos' accents sit against the beats (a
+systematic offset is a latency the show path mis-compensates). Pure Python."""
 import glob, json, math, os, statistics, sys
 
 def read_tel(path):
