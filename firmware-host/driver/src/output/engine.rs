@@ -47,6 +47,7 @@ const STALLED_MAX_DEG: f32 = 8.0;
 /// Failed gyro reads in a row after which a run stops reading it (half a second at
 /// 50 Hz).
 const GYRO_GIVE_UP_READS: u32 = 25;
+
 /// Commands within this of a pose count as on it (the guard lands exactly).
 const ON_POSE_DEG: f32 = 0.01;
 /// Reads retried at start before giving up.

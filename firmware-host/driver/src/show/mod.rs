@@ -28,6 +28,7 @@ use crate::bus::ServoBus;
 use crate::clock::Clock;
 use crate::output::{
     LoopPhase, OutputConfig, OutputError, OutputHandle, OutputLoop, RunReport, SendError,
+    TimedTargets,
 };
 use retarget::rig::Rig;
 use retarget::safety::{FrameSafety, SafetyStats};
@@ -174,6 +175,9 @@ pub fn run(
         ..KeptFrames::default()
     };
     let mut pending = None;
+    // A standing rig's walk home after the dance (`Feeder::dance_out`), sent as the dance
+    // is: through the same queue, under the same stop checks.
+    let mut dance_out: Option<std::vec::IntoIter<(TimedTargets, FrameSafety)>> = None;
     let mut frames_sent = 0usize;
     let mut sent_until_s = f64::NEG_INFINITY;
     let mut first_target_after = None;
@@ -227,6 +231,15 @@ pub fn run(
                 feeder.servo_faulted();
             }
         }
+        if let (None, Some(out)) = (&pending, dance_out.as_mut()) {
+            match out.next() {
+                Some((t, safety)) => {
+                    safety_frames.push(safety);
+                    pending = Some(t);
+                }
+                None => break ShowEnd::Finished,
+            }
+        }
         if pending.is_none() {
             match worker.next_frame(Duration::from_millis(5)) {
                 Ok(Next::Frame(f)) => {
@@ -244,6 +257,11 @@ pub fn run(
                     pending = Some(t);
                 }
                 Ok(Next::Pending) => continue,
+                // A standing rig walks home through balance before the soft stop.
+                Ok(Next::Done) if feeder.needs_dance_out() => {
+                    dance_out = Some(feeder.dance_out().into_iter());
+                    continue;
+                }
                 Ok(Next::Done) => break ShowEnd::Finished,
                 Err(e) => {
                     generation_error = Some(e);
@@ -270,25 +288,6 @@ pub fn run(
     // Every way out ends in the output loop's soft stop: ease to rest, torque off.
     let report = match end {
         ShowEnd::Finished => {
-            // A standing rig walks home through balance before the soft stop.
-            if feeder.needs_dance_out() {
-                for (mut t, safety) in feeder.dance_out() {
-                    safety_frames.push(safety);
-                    loop {
-                        match sender.try_send(t) {
-                            Ok(()) => {
-                                frames_sent += 1;
-                                break;
-                            }
-                            Err(SendError::Full(back)) if !stopped() => {
-                                t = back;
-                                std::thread::sleep(backoff);
-                            }
-                            Err(_) => break,
-                        }
-                    }
-                }
-            }
             sender.finish();
             while !handle.is_done() {
                 if last_progress.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
