@@ -95,7 +95,12 @@ pub enum LiveError {
     Generator(#[source] Box<DanceError>),
 }
 
-/// The tracker's latest view as a beat grid.
+/// The tracker's latest view as a beat grid: the beats the dance hits. Beats faster
+/// than `half_time_s` apart are danced every other one, on the tracker's stronger half
+/// ([`music::beats::BeatState::accent_beat_s`]), as `replay` dances the offline
+/// tracker's stronger half: which half the warp's own every-other-beat rule takes is
+/// otherwise chance (whichever beat its first anchor met), half a beat off on every
+/// song tracked at double tempo.
 #[derive(Debug, Clone, Copy, Default)]
 struct TrackerGrid {
     next_beat_s: f64,
@@ -103,6 +108,10 @@ struct TrackerGrid {
     confident: bool,
     /// The tracker's confidence at the last frame, 0..=1.
     confidence: f32,
+    /// The next beat of the stronger half (NaN: not known).
+    accent_beat_s: f64,
+    /// Beat periods under this are danced in half time, seconds (0: never).
+    half_time_s: f64,
 }
 
 impl TrackerGrid {
@@ -121,6 +130,7 @@ impl TrackerGrid {
         if self.confident {
             self.period_s = period_s;
             self.next_beat_s = b.next_beat_s;
+            self.accent_beat_s = b.accent_beat_s;
         }
     }
 
@@ -134,9 +144,13 @@ impl BeatGrid for TrackerGrid {
         if !self.confident || self.period_s <= 0.0 {
             return None;
         }
-        let p = self.period_s;
-        let k = ((t_s - self.next_beat_s) / p).floor() + 1.0;
-        let mut b = self.next_beat_s + k * p;
+        let (first, p) = if self.period_s < self.half_time_s && self.accent_beat_s.is_finite() {
+            (self.accent_beat_s, 2.0 * self.period_s)
+        } else {
+            (self.next_beat_s, self.period_s)
+        };
+        let k = ((t_s - first) / p).floor() + 1.0;
+        let mut b = first + k * p;
         // Strictly after `t_s`, also when `t_s` is a grid beat itself: rounding can give
         // back `t_s` (or a beat 1e-16 s after it), and the warp, stepping from beat to
         // beat, would then never get past it (anchors piled onto one beat, half time
@@ -187,7 +201,10 @@ impl<'m> LiveDance<'m> {
             cfg,
             extractor,
             stream,
-            grid: TrackerGrid::default(),
+            grid: TrackerGrid {
+                half_time_s: cfg.warp.half_time_frames / cfg.warp.fps,
+                ..TrackerGrid::default()
+            },
             warp: BeatWarp::new(cfg.warp, cfg.delay_s(None)),
             idle: IdleBlend::new(cfg.idle),
             frame: Pose::rest().to_frame(),
@@ -424,6 +441,8 @@ mod tests {
             period_s: 0.4,
             confident: true,
             confidence: 1.0,
+            accent_beat_s: f64::NAN,
+            half_time_s: 0.3,
         };
         let mut t = 0.0;
         let mut beats = Vec::new();
@@ -438,5 +457,37 @@ mod tests {
         for w in beats.windows(2).skip(1) {
             assert!(((w[1] - w[0]) - 0.4).abs() < 1e-9, "{w:?}");
         }
+    }
+
+    #[test]
+    fn a_fast_grid_is_danced_every_other_beat_on_the_trackers_stronger_half() {
+        // 170 BPM: beats every 0.353 s, the stronger half on the beat after the next.
+        let p = 60.0 / 170.0;
+        let mut grid = TrackerGrid {
+            next_beat_s: 2.0,
+            period_s: p,
+            confident: true,
+            confidence: 1.0,
+            accent_beat_s: 2.0 + p,
+            half_time_s: 13.0 / 30.0,
+        };
+        let mut t = 0.0;
+        for _ in 0..50 {
+            let (b, step) = grid.next_beat_after(t).unwrap();
+            assert!((step - 2.0 * p).abs() < 1e-9, "{step}");
+            let beats_from_accent = (b - (2.0 + p)) / p;
+            assert!(
+                (beats_from_accent / 2.0 - (beats_from_accent / 2.0).round()).abs() < 1e-6,
+                "{b} is not on the stronger half"
+            );
+            t = b;
+        }
+        // Slower than the half-time threshold: every beat, the accent ignored.
+        grid.period_s = 0.5;
+        let (b, step) = grid.next_beat_after(2.1).unwrap();
+        assert!(
+            (step - 0.5).abs() < 1e-9 && (b - 2.5).abs() < 1e-9,
+            "{b} {step}"
+        );
     }
 }

@@ -132,3 +132,107 @@ fn silence_gives_no_beats_and_music_after_silence_recovers() {
     let f = f_measure(&after(&truth, settle), &after(&beats, settle), 0.07);
     assert!(f >= 0.8, "F after silence {f:.3}");
 }
+
+/// A fast pulse as onset frames: a one-frame spike at every beat of `period` frames
+/// from frame 5; `strong(k)` tells whether beat `k` is the accented one (more onset and
+/// more bass). Returns the states and the spikes' frame indices.
+fn fast_pulse(
+    period: f64,
+    frames: usize,
+    strong: impl Fn(usize) -> bool,
+) -> (Vec<BeatState>, Vec<(usize, bool)>) {
+    let mut tracker = OnlineBeatTracker::new(FEATURE_FPS);
+    let mut spikes = Vec::new();
+    let mut k = 0;
+    let states = (0..frames)
+        .map(|i| {
+            let at = (5.0 + k as f64 * period).round() as usize;
+            let (full, bass) = if i == at {
+                let s = strong(k);
+                spikes.push((i, s));
+                k += 1;
+                if s {
+                    (1.3, 1.3)
+                } else {
+                    (1.0, 0.6)
+                }
+            } else {
+                (0.02, 0.01)
+            };
+            tracker.push_frame_bands(full, bass)
+        })
+        .collect();
+    (states, spikes)
+}
+
+/// The frame of `beat_s` on the onset clock (the inverse of `frame_time_s`).
+fn frame_of(beat_s: f64) -> f64 {
+    let fps = f64::from(FEATURE_FPS);
+    let lag_s = music::beats::frame_time_s(100.0, FEATURE_FPS) - 100.0 / fps;
+    (beat_s - lag_s) * fps
+}
+
+#[test]
+fn the_accent_beat_is_the_stronger_half_of_a_fast_pulse_and_follows_it_when_it_moves() {
+    // 170 BPM (10.6 frames a beat): every other beat a little louder, too little for
+    // the tracker to halve the tempo; after 20 s the accent moves to the other half.
+    // (Accents predicted up to two beats ahead: none counted past the move or the end.)
+    let period = 30.0 * 60.0 / 170.0;
+    let switch = 600;
+    let (states, spikes) = fast_pulse(period, 1200, |k| {
+        let moved = (5.0 + k as f64 * period) >= switch as f64;
+        (k % 2 == 0) != moved
+    });
+    let at_strong = |lo: usize, hi: usize| {
+        let (mut on, mut all) = (0, 0);
+        for s in states[lo..hi].iter().filter(|s| s.is_beat) {
+            assert!(
+                (s.tempo_bpm / 170.0 - 1.0).abs() < 0.04,
+                "tracked {} BPM",
+                s.tempo_bpm
+            );
+            let f = frame_of(s.accent_beat_s);
+            let nearest = spikes
+                .iter()
+                .min_by(|a, b| (a.0 as f64 - f).abs().total_cmp(&(b.0 as f64 - f).abs()))
+                .unwrap();
+            assert!((nearest.0 as f64 - f).abs() < 2.0, "accent at frame {f}");
+            all += 1;
+            on += usize::from(nearest.1);
+        }
+        (on, all)
+    };
+    let (on, all) = at_strong(200, switch - 25);
+    assert!(
+        all > 20 && on == all,
+        "{on} of {all} accents on the louder beats"
+    );
+    // Within 10 s of the move (the halves are scored over the last 16 beats, and the
+    // side changes once the other has been the better on average for a while), and
+    // from then on.
+    let (on, all) = at_strong(switch + 300, 1200 - 25);
+    assert!(
+        all > 20 && on == all,
+        "{on} of {all} accents on the louder beats after the move"
+    );
+}
+
+#[test]
+fn an_even_pulse_keeps_its_accent_half() {
+    // Halves within a few per cent of each other (no accent): the accent stays on one
+    // half rather than flipping with every beat's small differences.
+    let period = 30.0 * 60.0 / 170.0;
+    let (states, _) = fast_pulse(period, 1200, |k| (k * 7919) % 3 == 0);
+    let accents: Vec<f64> = states[200..]
+        .iter()
+        .filter(|s| s.is_beat)
+        .map(|s| frame_of(s.accent_beat_s))
+        .collect();
+    assert!(accents.len() > 40);
+    let parity = |f: f64| (((f - accents[0]) / period).round() as i64).rem_euclid(2);
+    let flips = accents
+        .windows(2)
+        .filter(|w| parity(w[0]) != parity(w[1]))
+        .count();
+    assert!(flips <= 2, "the accent half flipped {flips} times");
+}

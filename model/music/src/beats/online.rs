@@ -46,6 +46,14 @@ const ACCENT_BEATS: f32 = 8.0;
 const KEEP_ACCENT: f32 = 0.7;
 /// Confidence under which no beat is flagged.
 const MIN_CONFIDENCE: f32 = 0.1;
+/// The stronger half of the beats ([`BeatState::accent_beat_s`]) changes sides only
+/// when the other half has scored better by this much (the score: full band plus
+/// [`BASS_WEIGHT`] times bass, each normalised by its stronger half; up to 1.5) on
+/// average over [`ACCENT_TAU_S`]: a dancer taking the pulse in half time keeps to it
+/// through a fill, and every change of sides costs a beat of the dance.
+const ACCENT_SWITCH: f32 = 0.15;
+/// Time constant of that average, seconds.
+const ACCENT_TAU_S: f32 = 4.0;
 
 /// The tracker's view after a frame. Times are audio-clock seconds on the feature
 /// frame clock (see [`super::frame_time_s`]).
@@ -61,6 +69,12 @@ pub struct BeatState {
     pub last_beat_s: f64,
     /// Whether a beat falls in this frame.
     pub is_beat: bool,
+    /// The next beat of the stronger half of the pulse (`next_beat_s` or the beat after
+    /// it; `f64::NAN` with no tempo): of every other beat, the half whose last beats
+    /// carry more onset and bass, scored as the offline [`super::stronger_half`] scores
+    /// them. Where a dance that takes a fast pulse in half time steps: on the kick and
+    /// the downbeat, not on whichever beat came first.
+    pub accent_beat_s: f64,
 }
 
 /// Causal beat tracker: feed it one onset-strength value per frame with
@@ -126,6 +140,11 @@ pub struct OnlineBeatTracker {
     salience: f32,
     next_beat: f64,
     last_beat: f64,
+    /// A beat of the stronger half (frame time), NaN until a beat is tracked.
+    accent_beat: f64,
+    /// Running mean of how much better the other half scores (see [`ACCENT_SWITCH`]).
+    accent_evidence: f32,
+    accent_decay: f32,
     /// Scratch: full-band and bass-band comb per phase step.
     comb_full: Vec<f32>,
     comb_bass: Vec<f32>,
@@ -171,6 +190,9 @@ impl OnlineBeatTracker {
             salience: 0.0,
             next_beat: f64::NAN,
             last_beat: f64::NAN,
+            accent_beat: f64::NAN,
+            accent_evidence: 0.0,
+            accent_decay: (-1.0 / (ACCENT_TAU_S * fps)).exp(),
             comb_full: vec![0.0; steps],
             comb_bass: vec![0.0; steps],
         }
@@ -329,8 +351,10 @@ impl OnlineBeatTracker {
                 self.last_beat = self.next_beat;
                 self.next_beat += p;
             }
+            self.update_accent(t, phase);
         } else if confidence < MIN_CONFIDENCE {
             self.next_beat = f64::NAN;
+            self.accent_beat = f64::NAN;
         }
         let to_s = |frame: f64| {
             if frame.is_nan() {
@@ -349,6 +373,67 @@ impl OnlineBeatTracker {
             next_beat_s: to_s(self.next_beat),
             last_beat_s: to_s(self.last_beat),
             is_beat,
+            accent_beat_s: to_s(self.next_accent()),
+        }
+    }
+
+    /// Re-places the stronger half of the beats on the grid just tracked (its most recent
+    /// beat `phase` frames before `t`): the half that scores best when there is none yet,
+    /// then the half kept so far until the other has scored better on average by
+    /// [`ACCENT_SWITCH`].
+    fn update_accent(&mut self, t: f64, phase: f32) {
+        let p = f64::from(self.period);
+        let (full, bass) = self.half_means(t, self.period, phase);
+        let norm = |h: [f32; 2]| {
+            let m = h[0].max(h[1]);
+            if m > 0.0 {
+                [h[0] / m, h[1] / m]
+            } else {
+                [0.0; 2]
+            }
+        };
+        let (f, b) = (norm(full), norm(bass));
+        let score = [f[0] + BASS_WEIGHT * b[0], f[1] + BASS_WEIGHT * b[1]];
+        let best = usize::from(score[1] > score[0]);
+        // The grid's beats `phase + k·p` frames back: half 0 holds the most recent one.
+        let beat_of = |half: usize| t - f64::from(phase) - half as f64 * p;
+        let kept = if self.accent_beat.is_finite() {
+            let k = ((beat_of(0) - self.accent_beat) / p).round();
+            Some(usize::from(k.rem_euclid(2.0) != 0.0))
+        } else {
+            None
+        };
+        let half = match kept {
+            Some(k) => {
+                let d = self.accent_decay;
+                self.accent_evidence =
+                    d * self.accent_evidence + (1.0 - d) * (score[1 - k] - score[k]);
+                if self.accent_evidence > ACCENT_SWITCH {
+                    self.accent_evidence = 0.0;
+                    1 - k
+                } else {
+                    k
+                }
+            }
+            None => {
+                self.accent_evidence = 0.0;
+                best
+            }
+        };
+        self.accent_beat = beat_of(half);
+    }
+
+    /// The next beat (frame time) of the stronger half: the next beat or the one after.
+    fn next_accent(&self) -> f64 {
+        let p = f64::from(self.period);
+        if !(self.next_beat.is_finite() && self.accent_beat.is_finite() && p > 0.0) {
+            return f64::NAN;
+        }
+        let k = ((self.next_beat - self.accent_beat) / p).round();
+        if k.rem_euclid(2.0) == 0.0 {
+            self.next_beat
+        } else {
+            self.next_beat + p
         }
     }
 
@@ -436,6 +521,19 @@ impl OnlineBeatTracker {
     /// offline check reads them.
     fn alternates(&mut self, t: f64, period: f32, slack: f32) -> bool {
         let phase = self.best_phase(t, period);
+        let ([f0, f1], [b0, b1]) = self.half_means(t, period, phase);
+        if f0 >= f1 {
+            is_subdivision(f0, f1, b0, b1, slack)
+        } else {
+            is_subdivision(f1, f0, b1, b0, slack)
+        }
+    }
+
+    /// The mean raw full-band and bass-band onset (the largest within a frame of each
+    /// beat) at the two halves of the beats heard since the last tempo change, of a
+    /// pulse of `period` frames whose most recent beat is `phase` frames back: half 0
+    /// holds that beat and every other one before it.
+    fn half_means(&self, t: f64, period: f32, phase: f32) -> ([f32; 2], [f32; 2]) {
         let beats = self.beats_heard(t, period);
         let peak = |buf: &[f32], back: f32| {
             let b = back.round().max(0.0) as usize;
@@ -452,13 +550,10 @@ impl OnlineBeatTracker {
             count[k % 2] += 1;
         }
         let mean = |sum: f32, n: usize| sum / n.max(1) as f32;
-        let (f0, f1) = (mean(full[0], count[0]), mean(full[1], count[1]));
-        let (b0, b1) = (mean(bass[0], count[0]), mean(bass[1], count[1]));
-        if f0 >= f1 {
-            is_subdivision(f0, f1, b0, b1, slack)
-        } else {
-            is_subdivision(f1, f0, b1, b0, slack)
-        }
+        (
+            [mean(full[0], count[0]), mean(full[1], count[1])],
+            [mean(bass[0], count[0]), mean(bass[1], count[1])],
+        )
     }
 
     /// Frames back from the newest frame (`t`) to the most recent beat of the best grid
