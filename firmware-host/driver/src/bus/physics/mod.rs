@@ -49,6 +49,14 @@ pub struct PhysicsOptions {
     pub fall_tilt_deg: f32,
     /// Constraint solver iterations per substep.
     pub solver_iterations: usize,
+    /// Projected Gauss–Seidel passes inside each solver iteration (rapier's
+    /// `num_internal_pgs_iterations`). One leaves the contacts' friction unconverged
+    /// under a dance's oscillating loads: a standing humanoid turned about the vertical
+    /// by 19° in 60 s of a looped groove, its soles sliding 2.3 cm, with nothing in the
+    /// dance to turn it. Two hold it (0.4° and 2 mm) for 15 % more time, where doubling
+    /// the solver iterations costs 140 % (the multibody's mass matrix is rebuilt every
+    /// iteration): `docs/decisions/2026-12-25-live-stronger-half.md`.
+    pub pgs_iterations: usize,
     /// Every servo's Position P Gain (the X series' control-table units). Default
     /// [`motor::LEG_POSITION_P_GAIN`] (4 × the factory 640, which lets a 3.5 kg humanoid's
     /// ankles buckle: see the decision record).
@@ -66,6 +74,7 @@ impl Default for PhysicsOptions {
             gravity_m_s2: 9.81,
             fall_tilt_deg: 45.0,
             solver_iterations: 4,
+            pgs_iterations: 2,
             position_p_gain: LEG_POSITION_P_GAIN,
             max_catch_up_s: 2.0,
         }

@@ -104,6 +104,7 @@ pub(crate) fn build(
     world.gravity = rapier3d::math::Vector::new(0.0, -opts.gravity_m_s2, 0.0);
     world.integration_parameters.dt = (1.0 / opts.substep_hz) as f32;
     world.integration_parameters.num_solver_iterations = opts.solver_iterations.max(1);
+    world.integration_parameters.num_internal_pgs_iterations = opts.pgs_iterations.max(1);
     // A 0.7 m robot with 2 cm capsules: errors and prediction in tenths of millimetres.
     world.integration_parameters.length_unit = 0.1;
 
