@@ -55,7 +55,7 @@ pub struct PhysicsOptions {
     /// by 19° in 60 s of a looped groove, its soles sliding 2.3 cm, with nothing in the
     /// dance to turn it. Two hold it (0.4° and 2 mm) for 15 % more time, where doubling
     /// the solver iterations costs 140 % (the multibody's mass matrix is rebuilt every
-    /// iteration): `docs/decisions/2026-12-25-live-stronger-half.md`.
+    /// iteration): `docs/decisions/2026-12-25-physics-yaw-creep.md`.
     pub pgs_iterations: usize,
     /// Every servo's Position P Gain (the X series' control-table units). Default
     /// [`motor::LEG_POSITION_P_GAIN`] (4 × the factory 640, which lets a 3.5 kg humanoid's
