@@ -53,7 +53,7 @@ pub struct PhysicsOptions {
     /// `num_internal_pgs_iterations`). One leaves the contacts' friction unconverged
     /// under a dance's oscillating loads: a standing humanoid turned about the vertical
     /// by 19° in 60 s of a looped groove, its soles sliding 2.3 cm, with nothing in the
-    /// dance to turn it. Two hold it (0.4° and 2 mm) for 15 % more time, where doubling
+    /// dance to turn it. Two hold it (0.3° and 1.6 mm) for 15 % more time, where doubling
     /// the solver iterations costs 140 % (the multibody's mass matrix is rebuilt every
     /// iteration): `docs/decisions/2026-12-25-physics-yaw-creep.md`.
     pub pgs_iterations: usize,
