@@ -34,7 +34,8 @@ fn summary(dir: &Path) -> Value {
 }
 
 /// The bar for a balanced show: stands, no self-contact, soles slide < 2 cm,
-/// the balance stage kept its margin and never had to give up.
+/// the rig turns less than 5° in place, the balance stage kept its margin and never had
+/// to give up.
 fn assert_stands(s: &Value, what: &str, min_s: f64) {
     let p = &s["physics"];
     assert_eq!(p["support"], "standing", "{what}: {p}");
@@ -46,6 +47,9 @@ fn assert_stands(s: &Value, what: &str, min_s: f64) {
     assert_eq!(p["self_contact_substeps"], 0, "{what}: {p}");
     let slip = p["max_foot_slip_m"].as_f64().unwrap_or(f64::INFINITY);
     assert!(slip <= 0.02, "{what}: soles slid {slip} m");
+    // Nor does it turn in place (a numerical creep of the contacts' friction once did).
+    let turn = p["max_base_turn_deg"].as_f64().unwrap_or(f64::INFINITY);
+    assert!(turn <= 5.0, "{what}: turned {turn}° about the vertical");
     let b = &s["safety"]["balance"];
     assert_eq!(b["on"], true, "{what}: {b}");
     assert!(
@@ -149,6 +153,7 @@ fn the_same_physics_run_gives_the_same_telemetry() {
         "trunk_tilt_deg",
         "base_height_m",
         "foot_slip_m",
+        "base_turn_deg",
         "self_contacts",
         "torque_saturated",
         "cop_margin_mm",

@@ -343,6 +343,7 @@ pub fn physics_json(r: &driver::output::RunReport) -> serde_json::Value {
             "max_trunk_tilt_deg": p.max_trunk_tilt_deg,
             "min_base_height_m": p.min_base_height_m,
             "max_foot_slip_m": p.max_foot_slip_m,
+            "max_base_turn_deg": p.max_base_turn_deg,
             "self_contact_substeps": p.self_contact_substeps,
             "max_self_contacts": p.max_self_contacts,
             "torque_saturation": p.torque_saturation,

@@ -327,19 +327,21 @@ impl fmt::Display for RunReport {
             match p.fell_at_s {
                 Some(t) => writeln!(
                     f,
-                    "  physics: FELL at {t:.2} s (trunk tilt > {}°); max tilt {:.1}°, foot slip {:.1} mm, self-contact in {} substeps, torque saturated {:.1} %",
+                    "  physics: FELL at {t:.2} s (trunk tilt > {}°); max tilt {:.1}°, foot slip {:.1} mm, turned {:.1}°, self-contact in {} substeps, torque saturated {:.1} %",
                     p.fall_tilt_deg,
                     p.max_trunk_tilt_deg,
                     p.max_foot_slip_m * 1e3,
+                    p.max_base_turn_deg,
                     p.self_contact_substeps,
                     p.torque_saturation * 100.0
                 )?,
                 None => writeln!(
                     f,
-                    "  physics ({}): did not fall; max tilt {:.1}°, foot slip {:.1} mm, self-contact in {} substeps, torque saturated {:.1} %",
+                    "  physics ({}): did not fall; max tilt {:.1}°, foot slip {:.1} mm, turned {:.1}°, self-contact in {} substeps, torque saturated {:.1} %",
                     p.support,
                     p.max_trunk_tilt_deg,
                     p.max_foot_slip_m * 1e3,
+                    p.max_base_turn_deg,
                     p.self_contact_substeps,
                     p.torque_saturation * 100.0
                 )?,

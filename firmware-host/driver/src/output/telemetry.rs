@@ -5,7 +5,7 @@
 //! command sent, degrees) and `pos:<name>` (present position read back, degrees; empty on
 //! ticks without a read, `NaN` when the servo did not answer), then the bus's own columns
 //! if it has any (the physics rig: `trunk_tilt_deg`, `base_height_m`, `foot_slip_m`,
-//! `self_contacts`, `torque_saturated`, `cop_margin_mm`, `com_margin_mm`).
+//! `base_turn_deg`, `self_contacts`, `torque_saturated`, `cop_margin_mm`, `com_margin_mm`).
 
 use super::frames::MAX_SERVOS;
 use crate::bus::sim::MAX_PLANT_COLUMNS;

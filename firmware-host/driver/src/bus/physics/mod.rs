@@ -130,6 +130,9 @@ pub struct PhysicsState {
     pub base_height_m: f32,
     /// How far the sole that slid most has slid since it came down (m).
     pub foot_slip_m: f32,
+    /// How far the base has turned about the vertical since the start (degrees, signed):
+    /// a standing rig that turns in place without stepping slides its soles round.
+    pub base_turn_deg: f32,
     /// Link pairs touching that are not neighbours.
     pub self_contacts: u32,
     /// Servos whose position loop is at full duty.
@@ -149,10 +152,11 @@ pub struct PhysicsState {
 }
 
 /// Telemetry columns of the physics rig, in [`Plant::telemetry`] order.
-pub const TELEMETRY_COLUMNS: [&str; 7] = [
+pub const TELEMETRY_COLUMNS: [&str; 8] = [
     "trunk_tilt_deg",
     "base_height_m",
     "foot_slip_m",
+    "base_turn_deg",
     "self_contacts",
     "torque_saturated",
     "cop_margin_mm",
@@ -189,6 +193,8 @@ pub struct PhysicsRig {
     /// Time skipped so far (t = skipped + substeps · dt, without rounding drift).
     t_base_s: f64,
     soles: Vec<SoleTrack>,
+    /// The base's heading at the first state update (degrees).
+    start_heading_deg: Option<f32>,
     contact_scratch: Vec<(usize, usize)>,
     state: PhysicsState,
     summary: PhysicsSummary,
@@ -261,6 +267,7 @@ impl PhysicsRig {
                 ..PhysicsSummary::default()
             },
             soles: vec![SoleTrack::default(); body.soles.len()],
+            start_heading_deg: None,
             contact_scratch: Vec::with_capacity(64),
             body,
             built,
@@ -429,6 +436,11 @@ impl PhysicsRig {
         let up = gv(base.rotation() * rapier3d::math::Vector::Y);
         let tilt = up.y.clamp(-1.0, 1.0).acos().to_degrees();
         let height = base.translation().y;
+        // Heading about the vertical: the base's forward axis seen from above.
+        let fwd = gv(base.rotation() * rapier3d::math::Vector::Z);
+        let heading = fwd.x.atan2(fwd.z).to_degrees();
+        let start = *self.start_heading_deg.get_or_insert(heading);
+        let turn = (heading - start + 540.0).rem_euclid(360.0) - 180.0;
         let mut slip_now = 0.0f32;
         let mut corners = [Vec2::ZERO; MAX_CORNERS];
         let mut n_corners = 0;
@@ -530,11 +542,13 @@ impl PhysicsRig {
         st.trunk_tilt_deg = tilt;
         st.base_height_m = height;
         st.foot_slip_m = slip_now;
+        st.base_turn_deg = turn;
         st.self_contacts = contacts;
         let s = &mut self.summary;
         s.max_trunk_tilt_deg = s.max_trunk_tilt_deg.max(tilt);
         s.min_base_height_m = s.min_base_height_m.min(height);
         s.max_foot_slip_m = s.max_foot_slip_m.max(slip_now);
+        s.max_base_turn_deg = s.max_base_turn_deg.max(turn.abs());
         if contacts > 0 {
             s.self_contact_substeps += 1;
         }
@@ -619,6 +633,7 @@ impl Plant for PhysicsRig {
             s.trunk_tilt_deg,
             s.base_height_m,
             s.foot_slip_m,
+            s.base_turn_deg,
             s.self_contacts as f32,
             s.saturated_servos as f32,
             s.cop_margin_m * 1e3,
