@@ -548,7 +548,10 @@ impl PhysicsRig {
         s.max_trunk_tilt_deg = s.max_trunk_tilt_deg.max(tilt);
         s.min_base_height_m = s.min_base_height_m.min(height);
         s.max_foot_slip_m = s.max_foot_slip_m.max(slip_now);
-        s.max_base_turn_deg = s.max_base_turn_deg.max(turn.abs());
+        // A toppled body's heading is no turn in place.
+        if !s.fell {
+            s.max_base_turn_deg = s.max_base_turn_deg.max(turn.abs());
+        }
         if contacts > 0 {
             s.self_contact_substeps += 1;
         }

@@ -43,7 +43,8 @@ pub struct PhysicsSummary {
     pub min_base_height_m: f32,
     /// Largest distance a sole slid along the floor while it was down (m).
     pub max_foot_slip_m: f32,
-    /// Largest turn of the base about the vertical from its start heading (degrees).
+    /// Largest turn of the base about the vertical from its start heading, before any
+    /// fall (degrees).
     pub max_base_turn_deg: f32,
     /// Substeps in which two non-neighbouring links touched.
     pub self_contact_substeps: u64,
