@@ -58,6 +58,27 @@ pub const ACCENT_RATIO: f32 = 1.5;
 /// tracked level stands.
 pub const FULL_BAND_ACCENT: (f32, f32) = (1.5, 3.0);
 
+/// How strong each half of a pulse's beats (every other beat) is, from the mean onset at
+/// the two halves in the full band and, when there is one, the bass band: each band
+/// normalised by its stronger half, the full band plus [`online::BASS_WEIGHT`] times the
+/// bass (up to 1.5). Both trackers choose the stronger half with it.
+pub(crate) fn half_scores(full: [f32; 2], bass: Option<[f32; 2]>) -> [f32; 2] {
+    let norm = |h: [f32; 2]| {
+        let m = h[0].max(h[1]);
+        if m > 0.0 {
+            [h[0] / m, h[1] / m]
+        } else {
+            [0.0; 2]
+        }
+    };
+    let f = norm(full);
+    let b = bass.map_or([0.0; 2], norm);
+    [
+        f[0] + online::BASS_WEIGHT * b[0],
+        f[1] + online::BASS_WEIGHT * b[1],
+    ]
+}
+
 /// The accent check both trackers apply: given the mean onset at the stronger and the
 /// weaker half of a pulse's beats (every other beat), in the full band and the bass band
 /// (the halves named by the full band), whether the pulse is a subdivision whose stronger

@@ -3,7 +3,7 @@
 use super::tempo::{
     max_lag, metrical_fit, metrical_prior, metrical_tempo, DOUBLE_RATIO, MAX_BPM, MIN_BPM,
 };
-use super::{frame_time_s, is_subdivision, SILENCE_ONSET};
+use super::{frame_time_s, half_scores, is_subdivision, SILENCE_ONSET};
 
 /// Time constant of the long autocorrelation that decides the tempo, in seconds: two
 /// bars at 120 BPM, enough to see the bar repeat.
@@ -384,16 +384,7 @@ impl OnlineBeatTracker {
     fn update_accent(&mut self, t: f64, phase: f32) {
         let p = f64::from(self.period);
         let (full, bass) = self.half_means(t, self.period, phase);
-        let norm = |h: [f32; 2]| {
-            let m = h[0].max(h[1]);
-            if m > 0.0 {
-                [h[0] / m, h[1] / m]
-            } else {
-                [0.0; 2]
-            }
-        };
-        let (f, b) = (norm(full), norm(bass));
-        let score = [f[0] + BASS_WEIGHT * b[0], f[1] + BASS_WEIGHT * b[1]];
+        let score = half_scores(full, Some(bass));
         let best = usize::from(score[1] > score[0]);
         // The grid's beats `phase + k·p` frames back: half 0 holds the most recent one.
         let beat_of = |half: usize| t - f64::from(phase) - half as f64 * p;

@@ -2,7 +2,7 @@
 
 use super::online::BASS_WEIGHT;
 use super::tempo::{estimate_tempo, prior, MAX_BPM, MIN_BPM};
-use super::{frame_time_s, is_subdivision, SILENCE_ONSET};
+use super::{frame_time_s, half_scores, is_subdivision, SILENCE_ONSET};
 
 /// How strongly the tracker holds to the tempo (librosa's default, 100).
 const TIGHTNESS: f32 = 100.0;
@@ -294,20 +294,12 @@ pub fn stronger_half(onset: &[f32], bass: Option<&[f32]>, beats_s: &[f64], fps: 
     if onset.is_empty() || beats_s.len() < 2 {
         return beats_s.to_vec();
     }
-    let norm = |(a, b): (f32, f32)| {
-        let m = a.max(b);
-        if m > 0.0 {
-            (a / m, b / m)
-        } else {
-            (0.0, 0.0)
-        }
+    let halves = |x: &[f32]| {
+        let (even, odd) = alternation(x, beats_s, fps);
+        [even, odd]
     };
-    let (mut even, mut odd) = norm(alternation(onset, beats_s, fps));
-    if let Some(bass) = bass.filter(|b| b.len() == onset.len()) {
-        let (be, bo) = norm(alternation(bass, beats_s, fps));
-        even += BASS_WEIGHT * be;
-        odd += BASS_WEIGHT * bo;
-    }
+    let bass = bass.filter(|b| b.len() == onset.len()).map(halves);
+    let [even, odd] = half_scores(halves(onset), bass);
     let first = usize::from(odd > even);
     beats_s.iter().copied().skip(first).step_by(2).collect()
 }
